@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.25)
+project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
+
+# cargotwin: a physics-backed digital twin of the cargoservice hold.
+# folders are libraries; dependencies point one way: sim <- robot <- hold <- scenarios, sim <- render <- scenarios.
+
+option(CARGOTWIN_BUILD_TESTS "build the Catch2 test suite" ON)
+option(CARGOTWIN_WITH_RENDER "build the OSMesa renderer (off: a null backend, no OpenGL)" ON)
+
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# executables land in build/ itself (build/cargotwin)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+include(cmake/CargotwinOptions.cmake)
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(sim)
+add_subdirectory(robot)
+add_subdirectory(hold)
+add_subdirectory(render)
+add_subdirectory(scenarios)
+add_subdirectory(bench)
+
+if(CARGOTWIN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

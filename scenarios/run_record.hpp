@@ -1,0 +1,58 @@
+#pragma once
+// What one run produced, as plain data: the input to expectation checks and to the report writers.
+// Filled by the runner (scenarios/runner.cpp) while the twin runs; read-only afterwards.
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sim/bus.hpp"
+
+namespace cargotwin::scenarios {
+
+struct RequestRecord {
+  std::string id;         // the timeline action's id (or "req<N>" when the action had none)
+  int pid = 0;
+  std::string outcome;    // loaded | rejected | failed | pending
+  std::string reason;     // rejection/failure reason, or what a pending request waits for
+  std::string slot;       // assigned slot, "" if none
+  double t_request = 0;   // s
+  double t_decided = -1;  // -1: not decided
+  double t_done = -1;     // -1: not done
+};
+
+// one sample per controller tick (for robot_halts) and, decimated, per 1/trace_hz (trace.csv)
+struct TraceSample {
+  double t = 0, x_m = 0, y_m = 0, yaw_deg = 0, v_mps = 0, omega_dps = 0;
+  double wheel_left_rad_s = 0, wheel_right_rad_s = 0;
+  bool carrying = false;
+  double sonar_cm = 0;
+  bool led = false;
+};
+
+struct FinalState {
+  std::map<std::string, std::optional<int>> slots;  // every assignable slot name -> PID or null
+  double load_kg = 0;
+  bool led = false;
+  int cell_x = 0, cell_y = 0;
+  std::string heading;  // up | down | left | right
+  double x_m = 0, y_m = 0, yaw_deg = 0;
+};
+
+struct InvariantViolation {
+  double t = 0;
+  std::string what;
+};
+
+struct RunRecord {
+  std::vector<sim::Message> log;              // every message, in order
+  std::vector<RequestRecord> requests;        // in request order
+  std::vector<TraceSample> samples;           // every controller tick
+  std::map<std::string, double> action_times; // timeline action id -> time it fired (absent: never)
+  FinalState final;
+  std::vector<InvariantViolation> violations;
+  double sim_time_s = 0;
+  std::string end_reason;                     // idle | duration
+};
+
+}  // namespace cargotwin::scenarios

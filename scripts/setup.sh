@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# installs every Debian package cargotwin needs to build, test, render and encode video.
+# usage: sudo scripts/setup.sh   (idempotent; run as root on Debian 12)
+set -euo pipefail
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update
+$SUDO apt-get install -y --no-install-recommends \
+  build-essential cmake pkg-config \
+  libbullet-dev libeigen3-dev libosmesa6-dev \
+  nlohmann-json3-dev catch2 libcli11-dev libstb-dev \
+  ffmpeg fonts-dejavu-core

@@ -1,0 +1,20 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+add_library(cargotwin_catch_main STATIC catch_main.cpp)
+target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
+
+# one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
+foreach(folder sim robot hold render scenarios)
+  file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
+  if(tsrcs)
+    add_executable(test_${folder} ${tsrcs})
+    target_link_libraries(test_${folder} PRIVATE cargotwin_catch_main cargotwin::${folder})
+    if(TARGET cargotwin_scenarios AND folder STREQUAL "scenarios")
+      target_link_libraries(test_${folder} PRIVATE cargotwin::scenarios)
+    endif()
+    target_compile_definitions(test_${folder} PRIVATE CARGOTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                               CARGOTWIN_BINARY_DIR="${PROJECT_BINARY_DIR}")
+    cargotwin_target_options(test_${folder})
+    catch_discover_tests(test_${folder} TEST_PREFIX "${folder}/")
+  endif()
+endforeach()
