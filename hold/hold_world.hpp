@@ -1,0 +1,141 @@
+#pragma once
+// The hold as a physical world: floor, perimeter walls, obstacle blocks, the slot bays (roller beds
+// with three walls, open towards the robot's pose), SLOT5, the IOPort (a roller bed in the wall's
+// opening, room for one container) with the sonar on its mount, the robot, and the containers.
+//
+// Built from a LayoutDef: every size comes from the layout (cell_m) or the robot's parameters.
+// Heights: the deck of the robot is at deck_top; the IOPort bed is 6 mm above it (a container slides
+// off it onto the deck), the slot beds 6 mm below it (a container slides off the deck into them).
+// The sonar looks down on the IOPort bed from 0.75*DFREE above it, so an empty port reads 0.75*DFREE
+// (between DFREE/2 and DFREE) and a container (0.5*DFREE tall) reads 0.25*DFREE (below DFREE/2).
+//
+// The gripper: a servo clamp (a joint with force-limited motors) between the chassis and the
+// container that slides the container along the rollers from the cell in front onto the deck, and
+// back out into a bay. The container is a real body; on the deck its weight rests on the chassis.
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "hold/layout.hpp"
+#include "robot/ddr.hpp"
+#include "robot/planner.hpp"
+#include "sim/controller.hpp"
+#include "sim/scene.hpp"
+#include "sim/world.hpp"
+
+namespace cargotwin::hold {
+
+struct HoldWorldConfig {
+  LayoutDef layout;
+  double floor_friction = 0.8;
+  double dfree_cm = 30;
+  double sonar_hz = 20;
+  double physics_hz = 240;
+  std::uint64_t seed = 1;
+  robot::RobotParams robot;
+  double sonar_sigma_cm = 0.3;   // the sonar's reading noise
+  double container_side_m = 0.30;
+};
+
+enum class SonarFault { none, out_of_range, stuck, noise, silent };
+
+struct Container {
+  int pid = 0;
+  double mass_kg = 0;
+  sim::BodyId body;
+  bool present = true;   // false once removed from the world
+};
+
+// where a container is, judged from ground truth (for the invariant monitor and the final state)
+struct ContainerPlace {
+  enum Where { ioport, robot, in_slot, floor, moving } where = floor;
+  std::string slot_name;  // when where == in_slot
+  bool tipped = false;
+};
+
+class HoldWorld {
+ public:
+  explicit HoldWorld(const HoldWorldConfig& cfg);
+  ~HoldWorld();
+
+  // one physics step: motor drives, gripper servo, then the world
+  void physics_step(const sim::Commands& cmd);
+  // the sensor view at a controller tick (robot sensors, the sonar at its own rate, the gripper)
+  void sense(sim::SensorView& v);
+
+  // the environment (scenario actions)
+  int deliver_container(int pid, double mass_kg);  // index, or -1 when the port is occupied
+  bool remove_container_at_ioport();                // false when the port was empty
+  void block_cell(robot::GridCell c, bool on);      // a crate standing in a cell (or taken away)
+  void set_sonar_fault(SonarFault f, double sigma_cm);
+  void push_robot(double ix, double iy);            // N*s, hold frame
+
+  // ground truth for the monitor, the recorder and the renderer; never for controllers
+  const std::vector<Container>& containers() const { return containers_; }
+  ContainerPlace place(const Container& c) const;
+  int container_at_ioport() const;                  // index or -1
+  bool carrying() const { return clamp_.has_value() && gripper_state_ == sim::GripperState::holding; }
+  sim::GripperState gripper_state() const { return gripper_state_; }
+  double last_sonar_cm() const { return sonar_cm_; }
+  bool last_sonar_valid() const { return sonar_valid_; }
+  // bodies that the robot must never touch (walls, blocks, slot bays) and how often it did
+  int fixture_contacts() const { return fixture_contacts_; }
+  bool robot_cell_free() const;
+
+  sim::World& world() { return *world_; }
+  const sim::World& world() const { return *world_; }
+  robot::Robot& robot() { return *robot_; }
+  const robot::Robot& robot() const { return *robot_; }
+  const LayoutDef& layout() const { return cfg_.layout; }
+  const HoldWorldConfig& config() const { return cfg_; }
+  robot::GridMap grid() const;
+  double deck_top_m() const { return cfg_.robot.chassis_top_m + cfg_.robot.deck_thickness_m; }
+  double ioport_bed_top_m() const { return deck_top_m() + 0.006; }
+  double slot_bed_top_m() const { return deck_top_m() - 0.006; }
+  double container_height_m() const { return 0.5 * cfg_.dfree_cm / 100.0; }
+
+  // the scene for renderers; slot statuses and HUD come from the caller (the cargo logic's view)
+  sim::SceneView scene(const sim::Hud& hud) const;
+
+ private:
+  struct Fixture {
+    sim::BodyId body;
+    std::string role;      // wall | block | slot | slot_full | ioport | sonar
+    std::string slot;      // slot name for slot parts
+    sim::Rgba color;
+    std::vector<sim::ShapePart> parts;
+    sim::Vec3 pos;
+  };
+  sim::BodyId add_fixture(const std::string& role, const std::string& slot, std::vector<sim::ShapePart> parts,
+                          sim::Vec3 pos, double friction, sim::Rgba color);
+  void gripper_step(const sim::Commands& cmd);
+  double sonar_reading();
+
+  HoldWorldConfig cfg_;
+  std::unique_ptr<sim::World> world_;
+  std::unique_ptr<robot::Robot> robot_;
+  std::vector<Fixture> fixtures_;
+  std::vector<Container> containers_;
+  std::vector<std::pair<robot::GridCell, sim::BodyId>> blocks_;
+  // gripper
+  std::optional<sim::JointId> clamp_;
+  int clamped_ = -1;
+  sim::GripperState gripper_state_ = sim::GripperState::empty;
+  std::string gripper_detail_;
+  double gripper_t0_ = 0;
+  // sonar
+  SonarFault sonar_fault_ = SonarFault::none;
+  double sonar_sigma_fault_ = 0;
+  double next_sonar_t_ = 0;
+  double sonar_cm_ = 0;
+  bool sonar_valid_ = true;
+  double sonar_good_cm_ = 0;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> unit_{0.0, 1.0};
+  int fixture_contacts_ = 0;
+  sim::Vec3 sonar_pos_{0, 0, 0};
+};
+
+}  // namespace cargotwin::hold
