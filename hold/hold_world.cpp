@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <cstdio>
-#include <cstdlib>
 
 namespace cargotwin::hold {
 
@@ -146,10 +144,7 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
   for (const auto& b : robot_->bodies())
     for (const auto& o : world_->contacts(b))
       for (const auto& f : fixtures_)
-        if (f.body == o && f.role != "floor") {
-          if (getenv("CT_DEBUG_CONTACTS") && fixture_contacts_ < 5) fprintf(stderr, "contact t=%.3f %s with %s\n", world_->time(), world_->name(b).c_str(), world_->name(o).c_str());
-          ++fixture_contacts_;
-        }
+        if (f.body == o && f.role != "floor") ++fixture_contacts_;
 }
 
 void HoldWorld::gripper_step(const sim::Commands& cmd) {
