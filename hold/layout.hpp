@@ -5,6 +5,7 @@
 // Grid coordinates are (x, y) = (column, row), origin top-left, y grows down.
 // load_layout_* throw InputError (file, JSON pointer, what is wrong, what is allowed) on bad input.
 #include <array>
+#include <map>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -66,5 +67,24 @@ LayoutDef load_layout_file(const std::string& path);
 LayoutDef builtin_layout(const std::string& name);  // throws InputError for an unknown name
 bool is_builtin_layout(const std::string& name);
 const char* tf25_json();  // the built-in tf25 layout file text
+std::vector<std::string> builtin_layout_names();
+// the keys parse_layout accepts, by place: "layout", "home", "ioport", "slot" (for tools and tests)
+const std::map<std::string, std::vector<std::string>>& layout_keys();
+
+// --- helpers for validating user input, shared with scenarios/ -------------------------------
+// the allowed name closest to `word` (edit distance, case-insensitive), or "" when none is close
+std::string did_you_mean(const std::string& word, const std::vector<std::string>& allowed);
+// throws InputError at pointer/KEY for the first key of `obj` not in `allowed` (with a hint)
+// (`context`, e.g. " for do \"request_load\"", is added after the key in the message)
+void reject_unknown_keys(const nlohmann::json& obj, const std::vector<std::string>& allowed,
+                         const std::string& file, const std::string& pointer, const std::string& context = "");
+// parse JSON text; a syntax error or a key repeated in one object is an InputError (line, column)
+nlohmann::json parse_json_text(const std::string& text, const std::string& file);
+// read a whole file; a missing/unreadable file is InputError(referer, pointer, ...) naming the path
+std::string read_text_file(const std::string& path, const std::string& referer, const std::string& pointer);
+// a short rendering of a value for "got ..." in messages: a string quoted, others as JSON (cut)
+std::string describe_json(const nlohmann::json& v);
+// "a/b" -> "a~1b": one reference token of a JSON pointer
+std::string pointer_token(const std::string& key);
 
 }  // namespace cargotwin::hold

@@ -45,11 +45,11 @@ class LibraryController final : public Controller, public Actor {
     api_->on_message(self_, m.t, std::string(to_string(m.type)).c_str(), m.id.c_str(), m.from.c_str(), m.to.c_str(),
                      m.payload.c_str());
   }
-  void step(const SensorView& v, Commands& out, Bus& bus) override {
-    if (!bus_) {
-      bus_ = &bus;
-      bus.attach(this);
-    }
+  void start(Bus& bus) override {
+    bus_ = &bus;
+    bus.attach(this);
+  }
+  void step(const SensorView& v, Commands& out, Bus&) override {
     ct_sensor_view cv{v.t, v.enc_left_rad, v.enc_right_rad, v.gyro_z_rad_s, v.fix_fresh ? 1 : 0, v.fix_x_m, v.fix_y_m,
                       v.fix_yaw_rad, v.front_range_m, v.sonar_fresh ? 1 : 0, v.sonar_valid ? 1 : 0, v.sonar_cm,
                       static_cast<int>(v.gripper)};

@@ -57,6 +57,8 @@ class Controller {
   virtual ~Controller() = default;
   virtual void configure(const nlohmann::json& config) = 0;  // throws std::invalid_argument on bad config
   virtual double period_s() const = 0;                        // how often step() runs
+  // once, before the first step: attach the controller's actors to the bus
+  virtual void start(Bus& bus) = 0;
   // one tick: read sensors (and the bus, on which the controller's actors are attached), write commands
   virtual void step(const SensorView& view, Commands& out, Bus& bus) = 0;
   // optional save/restore of the controller's state (JSON), for snapshots

@@ -1,0 +1,524 @@
+#include "hold/layout.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace cargotwin::hold {
+
+using nlohmann::json;
+
+// ---------------------------------------------------------------------------------------------
+// headings and grid queries
+
+const char* to_string(Heading h) {
+  switch (h) {
+    case Heading::up: return "up";
+    case Heading::down: return "down";
+    case Heading::left: return "left";
+    case Heading::right: return "right";
+  }
+  return "down";
+}
+
+std::optional<Heading> heading_from_string(const std::string& s) {
+  if (s == "up") return Heading::up;
+  if (s == "down") return Heading::down;
+  if (s == "left") return Heading::left;
+  if (s == "right") return Heading::right;
+  return std::nullopt;
+}
+
+bool LayoutDef::inside(Cell c) const { return c.x >= 0 && c.y >= 0 && c.x < cols && c.y < rows; }
+
+bool LayoutDef::free(Cell c) const {
+  return inside(c) && map[static_cast<std::size_t>(c.y)][static_cast<std::size_t>(c.x)] != 'X';
+}
+
+const SlotDef* LayoutDef::slot(const std::string& name) const {
+  for (const auto& s : slots)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+// ---------------------------------------------------------------------------------------------
+// input helpers shared with scenarios/
+
+namespace {
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// optimal-string-alignment distance: insertions, deletions, substitutions, adjacent swaps
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  const std::size_t n = a.size(), m = b.size();
+  std::vector<std::vector<std::size_t>> d(n + 1, std::vector<std::size_t>(m + 1, 0));
+  for (std::size_t i = 0; i <= n; ++i) d[i][0] = i;
+  for (std::size_t j = 0; j <= m; ++j) d[0][j] = j;
+  for (std::size_t i = 1; i <= n; ++i) {
+    for (std::size_t j = 1; j <= m; ++j) {
+      const std::size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  }
+  return d[n][m];
+}
+
+std::string join(const std::vector<std::string>& v, const std::string& sep = ", ") {
+  std::string s;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (i) s += sep;
+    s += v[i];
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string did_you_mean(const std::string& word, const std::vector<std::string>& allowed) {
+  const std::string w = lower(word);
+  std::string best;
+  std::size_t best_d = std::string::npos;
+  for (const auto& a : allowed) {
+    const std::string al = lower(a);
+    std::size_t d = edit_distance(w, al);
+    // a prefix of at least three letters ("max_load" for "max_load_kg") counts as close
+    const bool prefix = w.size() >= 3 && al.size() >= 3 &&
+                        (al.rfind(w, 0) == 0 || w.rfind(al, 0) == 0);
+    if (prefix) d = std::min<std::size_t>(d, 1);
+    if (d < best_d) {
+      best_d = d;
+      best = a;
+    }
+  }
+  // short words tolerate one edit, longer ones a third of their length (at least two)
+  const std::size_t limit = w.size() <= 4 ? 1 : std::max<std::size_t>(2, w.size() / 3);
+  return best_d <= limit ? best : std::string();
+}
+
+std::string pointer_token(const std::string& key) {
+  std::string s;
+  for (char c : key) {
+    if (c == '~') s += "~0";
+    else if (c == '/') s += "~1";
+    else s += c;
+  }
+  return s;
+}
+
+void reject_unknown_keys(const json& obj, const std::vector<std::string>& allowed, const std::string& file,
+                         const std::string& pointer, const std::string& context) {
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    if (std::find(allowed.begin(), allowed.end(), it.key()) != allowed.end()) continue;
+    std::string msg = "unknown key \"" + it.key() + "\"" + context;
+    const std::string hint = did_you_mean(it.key(), allowed);
+    if (!hint.empty()) msg += " (did you mean \"" + hint + "\"?)";
+    msg += "; allowed: " + join(allowed);
+    throw InputError(file, pointer + "/" + pointer_token(it.key()), msg);
+  }
+}
+
+std::string describe_json(const json& v) {
+  std::string s = v.dump();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+std::string read_text_file(const std::string& path, const std::string& referer, const std::string& pointer) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec))
+    throw InputError(referer, pointer, "file not found: " + path);
+  if (std::filesystem::is_directory(path, ec))
+    throw InputError(referer, pointer, "is a directory, not a file: " + path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(referer, pointer, "cannot read file: " + path);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+json parse_json_text(const std::string& text, const std::string& file) {
+  // track where the parser is, to name a key repeated inside one object (JSON would keep the last
+  // silently, and a repeated "at" or "count" must not pass unnoticed)
+  struct Frame {
+    bool array = false;
+    long index = -1;  // current element, arrays
+    std::string key;  // current member, objects
+    std::set<std::string> keys;
+  };
+  std::vector<Frame> stack;
+  std::string duplicate_pointer, duplicate_key;
+  auto path = [&stack]() {
+    std::string p;
+    for (std::size_t i = 0; i + 1 < stack.size(); ++i)
+      p += "/" + (stack[i].array ? std::to_string(stack[i].index) : pointer_token(stack[i].key));
+    return p;
+  };
+  auto element = [&stack]() {
+    if (!stack.empty() && stack.back().array) ++stack.back().index;
+  };
+  json::parser_callback_t cb = [&](int /*depth*/, json::parse_event_t ev, json& parsed) {
+    switch (ev) {
+      case json::parse_event_t::object_start:
+      case json::parse_event_t::array_start:
+        element();
+        stack.push_back(Frame{ev == json::parse_event_t::array_start, -1, {}, {}});
+        break;
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        if (!stack.empty()) stack.pop_back();
+        break;
+      case json::parse_event_t::key: {
+        auto& top = stack.back();
+        const std::string k = parsed.get<std::string>();
+        if (!top.keys.insert(k).second && duplicate_pointer.empty()) {
+          duplicate_pointer = path() + "/" + pointer_token(k);
+          duplicate_key = k;
+        }
+        top.key = k;
+        break;
+      }
+      case json::parse_event_t::value:
+        element();
+        break;
+    }
+    return true;
+  };
+  json j;
+  try {
+    j = json::parse(text, cb);
+  } catch (const json::parse_error& e) {
+    // line and column of the byte where the parser gave up
+    std::size_t line = 1, col = 1;
+    const std::size_t upto = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    for (std::size_t i = 0; i < upto; ++i) {
+      if (text[i] == '\n') {
+        ++line;
+        col = 1;
+      } else {
+        ++col;
+      }
+    }
+    std::string why = e.what();
+    const auto p = why.find("syntax error");
+    why = p == std::string::npos ? why : why.substr(p);
+    throw InputError(file, "", "invalid JSON at line " + std::to_string(line) + ", column " +
+                                   std::to_string(col) + ": " + why);
+  }
+  if (!duplicate_pointer.empty())
+    throw InputError(file, duplicate_pointer,
+                     "key \"" + duplicate_key + "\" appears twice in the same object; allowed: each key once");
+  return j;
+}
+
+// ---------------------------------------------------------------------------------------------
+// the layout parser
+
+namespace {
+
+// the built-in tf25 layout: SCENARIO-FORMAT.md, "Layout" (also scenarios/layouts/tf25.json)
+const char* const k_tf25 = R"({
+  "name": "tf25",
+  "cell_m": 0.5,
+  "map": ["r111111", "11XX111", "1111X11", "11XX111", "1111111", "XXXXXXX"],
+  "home": { "cell": [0, 0], "facing": "down" },
+  "ioport": { "cell": [0, 5], "pickup": [0, 4], "facing": "down" },
+  "slots": [
+    { "name": "SLOT1", "cell": [2, 1], "pose": [1, 1], "facing": "right" },
+    { "name": "SLOT2", "cell": [3, 1], "pose": [4, 1], "facing": "left" },
+    { "name": "SLOT3", "cell": [2, 3], "pose": [1, 3], "facing": "right" },
+    { "name": "SLOT4", "cell": [3, 3], "pose": [4, 3], "facing": "left" },
+    { "name": "SLOT5", "cell": [4, 2], "permanently_full": true }
+  ]
+}
+)";
+
+const std::vector<std::string> k_layout_keys = {"name", "description", "cell_m", "map", "home", "ioport", "slots"};
+const std::vector<std::string> k_home_keys = {"cell", "facing"};
+const std::vector<std::string> k_ioport_keys = {"cell", "pickup", "facing"};
+const std::vector<std::string> k_slot_keys = {"name", "cell", "pose", "facing", "permanently_full"};
+constexpr const char* k_headings = "up, down, left, right";
+
+std::string cell_text(Cell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
+
+// the heading that looks from `from` at its 4-neighbour `to`
+std::optional<Heading> heading_towards(Cell from, Cell to) {
+  const int dx = to.x - from.x, dy = to.y - from.y;
+  if (dx == 1 && dy == 0) return Heading::right;
+  if (dx == -1 && dy == 0) return Heading::left;
+  if (dx == 0 && dy == 1) return Heading::down;
+  if (dx == 0 && dy == -1) return Heading::up;
+  return std::nullopt;
+}
+
+struct LayoutParser {
+  const std::string& file;
+  const std::string& prefix;
+
+  [[noreturn]] void fail(const std::string& ptr, const std::string& what) const {
+    throw InputError(file, prefix + ptr, what);
+  }
+
+  const json& need(const json& obj, const char* key, const std::string& ptr) const {
+    if (!obj.contains(key)) fail(ptr, std::string("missing required key \"") + key + "\"");
+    return obj.at(key);
+  }
+
+  Cell cell(const json& v, const std::string& ptr) const {
+    auto is_int = [](const json& e) {
+      return e.is_number_integer() || (e.is_number_float() && std::nearbyint(e.get<double>()) == e.get<double>());
+    };
+    if (!v.is_array() || v.size() != 2 || !is_int(v[0]) || !is_int(v[1]))
+      fail(ptr, "must be a cell [x, y] of two integers (column, row), got " + describe_json(v));
+    return Cell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
+  }
+
+  Heading heading(const json& v, const std::string& ptr) const {
+    if (v.is_string())
+      if (auto h = heading_from_string(v.get<std::string>())) return *h;
+    fail(ptr, "must be a heading, got " + describe_json(v) + "; allowed: " + k_headings);
+  }
+
+  void inside(const LayoutDef& l, Cell c, const std::string& ptr) const {
+    if (!l.inside(c))
+      fail(ptr, "cell " + cell_text(c) + " is outside the " + std::to_string(l.cols) + " x " +
+                    std::to_string(l.rows) + " grid; allowed: x in 0.." + std::to_string(l.cols - 1) +
+                    ", y in 0.." + std::to_string(l.rows - 1));
+  }
+
+  void free(const LayoutDef& l, Cell c, const std::string& ptr, const std::string& what) const {
+    inside(l, c, ptr);
+    if (!l.free(c)) fail(ptr, what + " " + cell_text(c) + " is an obstacle ('X') in /map; it must be a free cell");
+  }
+
+  // `at` must be a 4-neighbour of `target` and `facing` must look at it
+  void faces(Cell at, Heading facing, Cell target, const std::string& ptr_at, const std::string& ptr_facing,
+             const std::string& what) const {
+    const auto h = heading_towards(at, target);
+    if (!h)
+      fail(ptr_at, cell_text(at) + " is not next to the " + what + " " + cell_text(target) +
+                       "; allowed: one of the 4 cells beside it");
+    if (*h != facing)
+      fail(ptr_facing, std::string("facing \"") + to_string(facing) + "\" does not point at the " + what + " " +
+                           cell_text(target) + " from " + cell_text(at) + "; allowed: \"" + to_string(*h) + "\"");
+  }
+
+  void map(LayoutDef& l, const json& m) const {
+    if (!m.is_array() || m.empty()) fail("/map", "must be a non-empty array of row strings, got " + describe_json(m));
+    for (std::size_t y = 0; y < m.size(); ++y) {
+      const std::string ptr = "/map/" + std::to_string(y);
+      if (!m[y].is_string()) fail(ptr, "must be a row string of r, 1, X, got " + describe_json(m[y]));
+      std::string row;
+      const std::string text = m[y].get<std::string>();
+      for (std::size_t i = 0; i < text.size(); ++i) {
+        const char c = text[i];
+        if (c == ' ' || c == ',') continue;  // separators are ignored
+        if (c == 'r' || c == '1' || c == 'X') {
+          row += c;
+          continue;
+        }
+        std::string msg = "unexpected character '" + std::string(1, c) + "' at position " + std::to_string(i + 1);
+        if (c == 'x') msg += " (obstacles are upper-case 'X')";
+        if (c == 'R') msg += " (the robot start is lower-case 'r')";
+        if (c == '0') msg += " (free cells are '1')";
+        fail(ptr, msg + "; allowed: r (robot start, free), 1 (free), X (obstacle); commas and spaces are ignored");
+      }
+      if (row.empty()) fail(ptr, "row has no cells; allowed: a string of r, 1, X");
+      if (y > 0 && row.size() != l.map.front().size())
+        fail(ptr, "row has " + std::to_string(row.size()) + " cells but row 0 has " +
+                      std::to_string(l.map.front().size()) + "; all rows must have the same length");
+      l.map.push_back(row);
+    }
+    l.rows = static_cast<int>(l.map.size());
+    l.cols = static_cast<int>(l.map.front().size());
+  }
+
+  LayoutDef parse(const json& j) const {
+    if (!j.is_object()) fail("", "a layout must be an object, got " + describe_json(j));
+    reject_unknown_keys(j, k_layout_keys, file, prefix);
+    LayoutDef l;
+
+    // name, cell size
+    l.name = "custom";
+    if (j.contains("name")) {
+      if (!j["name"].is_string() || j["name"].get<std::string>().empty())
+        fail("/name", "must be a non-empty string, got " + describe_json(j["name"]));
+      l.name = j["name"].get<std::string>();
+    }
+    if (j.contains("description") && !j["description"].is_string())
+      fail("/description", "must be a string, got " + describe_json(j["description"]));
+    if (j.contains("cell_m")) {
+      const auto& v = j["cell_m"];
+      if (!v.is_number() || !(v.get<double>() > 0.0) || !(v.get<double>() <= 10.0))
+        fail("/cell_m", "must be a number of metres > 0 and <= 10, got " + describe_json(v));
+      l.cell_m = v.get<double>();
+    }
+
+    // grid and the robot start
+    map(l, need(j, "map", ""));
+    std::vector<Cell> starts;
+    for (int y = 0; y < l.rows; ++y)
+      for (int x = 0; x < l.cols; ++x)
+        if (l.map[static_cast<std::size_t>(y)][static_cast<std::size_t>(x)] == 'r') starts.push_back({x, y});
+    if (starts.size() > 1)
+      fail("/map", "has " + std::to_string(starts.size()) + " robot starts 'r' (at " + cell_text(starts[0]) +
+                       " and " + cell_text(starts[1]) + "); allowed: at most one, at home");
+
+    // home: given, or the 'r' of the map
+    if (j.contains("home")) {
+      const auto& h = j["home"];
+      if (!h.is_object()) fail("/home", "must be an object {\"cell\": [x, y], \"facing\": ...}, got " + describe_json(h));
+      reject_unknown_keys(h, k_home_keys, file, prefix + "/home");
+      l.home = cell(need(h, "cell", "/home"), "/home/cell");
+      if (h.contains("facing")) l.home_facing = heading(h["facing"], "/home/facing");
+      free(l, l.home, "/home/cell", "home");
+      if (!starts.empty() && !(starts[0] == l.home))
+        fail("/home/cell", "home " + cell_text(l.home) + " disagrees with the robot start 'r' of /map at " +
+                               cell_text(starts[0]) + "; allowed: the same cell, or no 'r' in the map");
+    } else {
+      if (starts.empty()) fail("", "missing required key \"home\" (the map has no robot start 'r' either)");
+      l.home = starts[0];
+    }
+    // normalise: exactly one 'r', at home
+    l.map[static_cast<std::size_t>(l.home.y)][static_cast<std::size_t>(l.home.x)] = 'r';
+
+    // the IOPort: an opening on the boundary, with a free pickup cell beside it facing it
+    const auto& io = need(j, "ioport", "");
+    if (!io.is_object())
+      fail("/ioport", "must be an object {\"cell\", \"pickup\", \"facing\"}, got " + describe_json(io));
+    reject_unknown_keys(io, k_ioport_keys, file, prefix + "/ioport");
+    l.ioport_cell = cell(need(io, "cell", "/ioport"), "/ioport/cell");
+    inside(l, l.ioport_cell, "/ioport/cell");
+    if (l.ioport_cell.x != 0 && l.ioport_cell.y != 0 && l.ioport_cell.x != l.cols - 1 && l.ioport_cell.y != l.rows - 1)
+      fail("/ioport/cell", "the IOPort " + cell_text(l.ioport_cell) +
+                               " is not on the map's boundary; allowed: a cell of the first or last row or column "
+                               "(an opening in a wall row, or at the edge)");
+    l.ioport_pickup = cell(need(io, "pickup", "/ioport"), "/ioport/pickup");
+    free(l, l.ioport_pickup, "/ioport/pickup", "the pickup cell");
+    const auto towards_port = heading_towards(l.ioport_pickup, l.ioport_cell);
+    l.ioport_facing = io.contains("facing") ? heading(io["facing"], "/ioport/facing")
+                                            : towards_port.value_or(Heading::down);
+    faces(l.ioport_pickup, l.ioport_facing, l.ioport_cell, "/ioport/pickup", "/ioport/facing", "IOPort");
+
+    // slots
+    const auto& ss = need(j, "slots", "");
+    if (!ss.is_array()) fail("/slots", "must be an array of slot objects, got " + describe_json(ss));
+    for (std::size_t i = 0; i < ss.size(); ++i) {
+      const std::string p = "/slots/" + std::to_string(i);
+      const auto& s = ss[i];
+      if (!s.is_object()) fail(p, "must be a slot object {\"name\", \"cell\", \"pose\", \"facing\"}, got " + describe_json(s));
+      reject_unknown_keys(s, k_slot_keys, file, prefix + p);
+      SlotDef d;
+      const auto& nm = need(s, "name", p);
+      if (!nm.is_string() || nm.get<std::string>().empty())
+        fail(p + "/name", "must be a non-empty string, got " + describe_json(nm));
+      d.name = nm.get<std::string>();
+      // the name appears inside payloads such as slot_changed(SLOT1,free)
+      for (char c : d.name)
+        if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-')
+          fail(p + "/name", "\"" + d.name + "\" has the character '" + std::string(1, c) +
+                                "'; allowed: letters, digits, '_' and '-' (names appear inside message payloads)");
+      for (const auto& prev : l.slots)
+        if (prev.name == d.name) fail(p + "/name", "duplicate slot name \"" + d.name + "\"; slot names must be unique");
+      if (s.contains("permanently_full")) {
+        if (!s["permanently_full"].is_boolean())
+          fail(p + "/permanently_full", "must be true or false, got " + describe_json(s["permanently_full"]));
+        d.permanently_full = s["permanently_full"].get<bool>();
+      }
+      d.cell = cell(need(s, "cell", p), p + "/cell");
+      inside(l, d.cell, p + "/cell");
+      if (l.free(d.cell))
+        fail(p + "/cell", "the box of " + d.name + " at " + cell_text(d.cell) +
+                              " is a free cell in /map; a slot's box must be an obstacle ('X')");
+      if (d.cell == l.ioport_cell) fail(p + "/cell", "the box of " + d.name + " is the IOPort's cell");
+      for (const auto& prev : l.slots)
+        if (prev.cell == d.cell)
+          fail(p + "/cell", "cell " + cell_text(d.cell) + " is already the box of " + prev.name);
+      if (s.contains("pose")) {
+        d.pose = cell(s["pose"], p + "/pose");
+        free(l, *d.pose, p + "/pose", "the pose");
+        if (!s.contains("facing"))
+          fail(p, "missing required key \"facing\" (the heading from the pose towards the box); allowed: " +
+                      std::string(k_headings));
+        d.facing = heading(s["facing"], p + "/facing");
+        faces(*d.pose, d.facing, d.cell, p + "/pose", p + "/facing", "box of " + d.name);
+      } else if (!d.permanently_full) {
+        fail(p, "missing required key \"pose\" (where the robot stands to use " + d.name +
+                    "); only a slot with \"permanently_full\": true may omit pose and facing");
+      } else if (s.contains("facing")) {
+        d.facing = heading(s["facing"], p + "/facing");
+      }
+      l.slots.push_back(std::move(d));
+    }
+
+    // reachability from home over free cells, 4-neighbour
+    std::vector<std::vector<bool>> seen(static_cast<std::size_t>(l.rows),
+                                        std::vector<bool>(static_cast<std::size_t>(l.cols), false));
+    std::deque<Cell> todo{l.home};
+    seen[static_cast<std::size_t>(l.home.y)][static_cast<std::size_t>(l.home.x)] = true;
+    while (!todo.empty()) {
+      const Cell c = todo.front();
+      todo.pop_front();
+      for (const Cell n : {Cell{c.x + 1, c.y}, Cell{c.x - 1, c.y}, Cell{c.x, c.y + 1}, Cell{c.x, c.y - 1}}) {
+        if (!l.free(n) || seen[static_cast<std::size_t>(n.y)][static_cast<std::size_t>(n.x)]) continue;
+        seen[static_cast<std::size_t>(n.y)][static_cast<std::size_t>(n.x)] = true;
+        todo.push_back(n);
+      }
+    }
+    auto reached = [&](Cell c) { return seen[static_cast<std::size_t>(c.y)][static_cast<std::size_t>(c.x)]; };
+    const std::string unreachable = " cannot be reached from home " + cell_text(l.home) +
+                                    " over free cells (4-neighbour); open a path in /map";
+    if (!reached(l.ioport_pickup)) fail("/ioport/pickup", "the pickup cell " + cell_text(l.ioport_pickup) + unreachable);
+    for (std::size_t i = 0; i < l.slots.size(); ++i)
+      if (l.slots[i].pose && !reached(*l.slots[i].pose))
+        fail("/slots/" + std::to_string(i) + "/pose",
+             "the pose " + cell_text(*l.slots[i].pose) + " of " + l.slots[i].name + unreachable);
+    return l;
+  }
+};
+
+}  // namespace
+
+LayoutDef parse_layout(const json& j, const std::string& file, const std::string& pointer_prefix) {
+  return LayoutParser{file, pointer_prefix}.parse(j);
+}
+
+LayoutDef load_layout_file(const std::string& path) {
+  const std::string text = read_text_file(path, path, "");
+  const json j = parse_json_text(text, path);
+  LayoutDef l = parse_layout(j, path, "");
+  // a file without a name is named after itself
+  if (j.is_object() && !j.contains("name")) l.name = std::filesystem::path(path).stem().string();
+  return l;
+}
+
+const char* tf25_json() { return k_tf25; }
+
+std::vector<std::string> builtin_layout_names() { return {"tf25"}; }
+
+const std::map<std::string, std::vector<std::string>>& layout_keys() {
+  static const std::map<std::string, std::vector<std::string>> keys = {
+      {"layout", k_layout_keys}, {"home", k_home_keys}, {"ioport", k_ioport_keys}, {"slot", k_slot_keys}};
+  return keys;
+}
+
+bool is_builtin_layout(const std::string& name) { return name == "tf25"; }
+
+LayoutDef builtin_layout(const std::string& name) {
+  if (name == "tf25") return parse_layout(json::parse(k_tf25), "<built-in tf25>", "");
+  std::string msg = "no built-in layout named \"" + name + "\"";
+  const std::string hint = did_you_mean(name, builtin_layout_names());
+  if (!hint.empty()) msg += " (did you mean \"" + hint + "\"?)";
+  throw InputError("", "", msg + "; allowed: " + join(builtin_layout_names()));
+}
+
+}  // namespace cargotwin::hold
