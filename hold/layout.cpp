@@ -501,6 +501,27 @@ LayoutDef load_layout_file(const std::string& path) {
   return l;
 }
 
+json layout_json(const LayoutDef& l) {
+  auto cell = [](Cell c) { return json::array({c.x, c.y}); };
+  json j;
+  j["name"] = l.name;
+  j["cell_m"] = l.cell_m;
+  j["map"] = l.map;
+  j["home"] = {{"cell", cell(l.home)}, {"facing", to_string(l.home_facing)}};
+  j["ioport"] = {{"cell", cell(l.ioport_cell)}, {"pickup", cell(l.ioport_pickup)}, {"facing", to_string(l.ioport_facing)}};
+  j["slots"] = json::array();
+  for (const auto& s : l.slots) {
+    json js = {{"name", s.name}, {"cell", cell(s.cell)}};
+    if (s.pose) {
+      js["pose"] = cell(*s.pose);
+      js["facing"] = to_string(s.facing);
+    }
+    if (s.permanently_full) js["permanently_full"] = true;
+    j["slots"].push_back(js);
+  }
+  return j;
+}
+
 const char* tf25_json() { return k_tf25; }
 
 std::vector<std::string> builtin_layout_names() { return {"tf25"}; }

@@ -64,6 +64,8 @@ struct InputError : std::runtime_error {
 // inside that file ("" for a layout file, "/layout" for one inline in a scenario).
 LayoutDef parse_layout(const nlohmann::json& j, const std::string& file, const std::string& pointer_prefix);
 LayoutDef load_layout_file(const std::string& path);
+// the layout as a layout document (normalised map rows); parse_layout of it gives the same layout
+nlohmann::json layout_json(const LayoutDef& l);
 LayoutDef builtin_layout(const std::string& name);  // throws InputError for an unknown name
 bool is_builtin_layout(const std::string& name);
 const char* tf25_json();  // the built-in tf25 layout file text

@@ -86,8 +86,8 @@ void Robot::physics_step(const sim::Commands& cmd) {
       if (!braking_[i]) brake_angle_[i] = angle_[i];
       integral_[i] = 0;
       t_max = p_.brake_torque_nm;
-      t = std::clamp(-3.0 * p_.drive_kp * w - 3000.0 * (angle_[i] - brake_angle_[i]), -t_max, t_max);
-      if (std::abs(t) >= t_max) brake_angle_[i] = angle_[i] + t / 3000.0;  // slipping brake: the spring does not wind up
+      t = std::clamp(-p_.brake_damping * w - p_.brake_stiffness * (angle_[i] - brake_angle_[i]), -t_max, t_max);
+      if (std::abs(t) >= t_max) brake_angle_[i] = angle_[i] + t / p_.brake_stiffness;  // slipping brake: the spring does not wind up
     }
     braking_[i] = cmd.brake;
     torque_[i] = t;

@@ -35,6 +35,8 @@ struct RobotParams {
   double motor_stall_torque_nm = 20;
   double motor_noload_speed_rad_s = 12;  // 0.9 m/s at the tyre
   double brake_torque_nm = 60;         // the fail-safe holding brake of each wheel
+  double brake_stiffness = 600;        // N*m/rad about the angle where it engaged
+  double brake_damping = 20;           // N*m per rad/s
   double drive_kp = 30;                  // wheel-speed loop, N*m per rad/s
   double drive_ki = 90;                  // N*m per rad
   // wheel encoders

@@ -48,6 +48,7 @@ struct RunRecord {
   std::vector<sim::Message> log;              // every message, in order
   std::vector<RequestRecord> requests;        // in request order
   std::vector<TraceSample> samples;           // every controller tick
+  std::vector<TraceSample> trace;             // every 1/trace_hz (trace.csv)
   std::map<std::string, double> action_times; // timeline action id -> time it fired (absent: never)
   FinalState final;
   std::vector<InvariantViolation> violations;

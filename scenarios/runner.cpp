@@ -1,0 +1,681 @@
+#include "scenarios/runner.hpp"
+#include "scenarios/sha256.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+#include "hold/cargo_controller.hpp"
+#include "hold/hold_world.hpp"
+#include "sim/term.hpp"
+
+namespace cargotwin::scenarios {
+
+namespace fs = std::filesystem;
+using nlohmann::ordered_json;
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+// times in outputs: rounded to the microsecond so that text is short and stable
+double tr6(double t) { return std::round(t * 1e6) / 1e6; }
+
+std::string hex64(std::uint64_t v) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
+}
+
+std::uint64_t fnv(std::uint64_t h, const std::string& s) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+// the scenario's client: sends load requests and keeps the replies
+class Client final : public sim::Actor {
+ public:
+  const std::string& name() const override { return name_; }
+  void on_message(const sim::Message&, sim::Bus&) override {}
+
+ private:
+  std::string name_ = "client";
+};
+
+// messages whose logging means the hold's state changed (snapshots are taken at them)
+bool changes_hold(const std::string& id) {
+  return id == "slot_changed" || id == "led_changed" || id == "sonar_changed" || id == "loadedProduct" ||
+         id == "loadRefused" || id == "movedProduct" || id == "moveProductFailed" || id == "sonar_error" ||
+         id == "problem_solved" || id == "containertaken" || id == "containerreleased";
+}
+
+struct Pending {
+  const ActionDef* a = nullptr;
+  bool fired = false;
+  double due = -1;       // for message triggers once the message was seen
+  int seen = 0;
+};
+
+struct TimedEnd {
+  double t;
+  std::function<void()> f;
+};
+
+}  // namespace
+
+RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
+  const auto wall0 = std::chrono::steady_clock::now();
+  RunResult res;
+  res.seed = opt.seed.value_or(sc.seed);
+  RunRecord& rec = res.record;
+  const auto& cfg = sc.config;
+
+  // the world
+  hold::HoldWorldConfig hc;
+  hc.layout = sc.layout;
+  hc.floor_friction = cfg.floor_friction;
+  hc.dfree_cm = cfg.dfree_cm;
+  hc.sonar_hz = cfg.sonar_hz;
+  hc.physics_hz = cfg.physics_hz;
+  hc.seed = res.seed;
+  hold::HoldWorld hw(hc);
+
+  // the controller: the built-in cargo logic, or a library
+  sim::Bus bus;
+  std::unique_ptr<sim::Controller> ctl;
+  hold::CargoController* cargo = nullptr;
+  nlohmann::json ccfg;
+  ccfg["layout"] = sc.raw.contains("layout") && sc.raw["layout"].is_object() ? sc.raw["layout"] : nlohmann::json::parse(hold::tf25_json());
+  if (!(sc.raw.contains("layout") && sc.raw["layout"].is_object())) {
+    // a built-in or file layout: hand the controller the same layout as a document
+    nlohmann::json L;
+    L["name"] = sc.layout.name;
+    L["cell_m"] = sc.layout.cell_m;
+    L["map"] = sc.layout.map;
+    L["home"] = {{"cell", {sc.layout.home.x, sc.layout.home.y}}, {"facing", hold::to_string(sc.layout.home_facing)}};
+    L["ioport"] = {{"cell", {sc.layout.ioport_cell.x, sc.layout.ioport_cell.y}},
+                   {"pickup", {sc.layout.ioport_pickup.x, sc.layout.ioport_pickup.y}},
+                   {"facing", hold::to_string(sc.layout.ioport_facing)}};
+    L["slots"] = nlohmann::json::array();
+    for (const auto& s : sc.layout.slots) {
+      nlohmann::json js{{"name", s.name}, {"cell", {s.cell.x, s.cell.y}}};
+      if (s.permanently_full) js["permanently_full"] = true;
+      if (s.pose) {
+        js["pose"] = {s.pose->x, s.pose->y};
+        js["facing"] = hold::to_string(s.facing);
+      }
+      L["slots"].push_back(js);
+    }
+    ccfg["layout"] = L;
+  }
+  ccfg["max_load_kg"] = cfg.max_load_kg;
+  ccfg["dfree_cm"] = cfg.dfree_cm;
+  ccfg["product_timeout_s"] = cfg.product_timeout_s;
+  ccfg["controller_hz"] = cfg.controller_hz;
+  ccfg["products"] = nlohmann::json::array();
+  for (const auto& p : sc.products) ccfg["products"].push_back(to_json(p));
+  if (opt.controller_path.empty()) {
+    hold::register_cargo_controller();
+    ctl = sim::make_controller("cargo");
+    cargo = static_cast<hold::CargoController*>(ctl.get());
+  } else {
+    ctl = sim::load_controller_library(opt.controller_path, "cargoservice");
+  }
+  ctl->configure(ccfg);
+  Client client;
+  bus.attach(&client);
+  ctl->start(bus);
+
+  // the runner's own view of the catalog (a delivered container weighs what its product weighs)
+  std::map<int, double> weight_of;
+  for (const auto& p : sc.products) weight_of[p.pid] = p.weight;
+
+  // timeline
+  std::vector<Pending> pend;
+  for (const auto& a : sc.timeline) pend.push_back({&a});
+  std::vector<TimedEnd> ends;
+  std::map<std::uint64_t, std::string> request_ids;  // load_product seq -> action id
+  std::vector<std::uint64_t> request_order;
+  int anonymous = 0;
+  std::size_t log_seen = 0;
+
+  const double dt = 1.0 / cfg.physics_hz;
+  const int per_tick = std::max(1, static_cast<int>(std::lround(cfg.physics_hz / cfg.controller_hz)));
+  const double ctl_dt = per_tick * dt;
+  const auto total_steps = static_cast<std::uint64_t>(std::ceil(sc.duration_s / dt - 1e-9));
+  const double trace_dt = 1.0 / cfg.trace_hz;
+  double next_trace = 0;
+  double next_frame = 0;
+  double next_progress = 0;
+  const bool tty = opt.progress && isatty(STDERR_FILENO);
+
+  sim::Commands cmd;
+  sim::SensorView view;
+  double idle_since = -1;
+
+  auto hud = [&]() {
+    sim::Hud h;
+    h.t = bus.now();
+    h.scenario = sc.name;
+    h.max_load_kg = cfg.max_load_kg;
+    h.dfree_cm = cfg.dfree_cm;
+    h.sonar_cm = hw.last_sonar_cm();
+    h.sonar_valid = hw.last_sonar_valid();
+    h.led_on = cmd.led_on;
+    if (cargo) {
+      h.load_kg = cargo->cargoservice().current_load_kg();
+      for (const auto& s : cargo->cargoservice().slots())
+        h.slots.push_back({s.name, s.status == hold::SlotStatus::free ? "free" : s.status == hold::SlotStatus::reserved ? "reserved" : "occupied",
+                           s.pid.value_or(0), s.weight_kg});
+      h.robot_task = cargo->cargorobot().task();
+    }
+    for (const auto& s : sc.layout.slots)
+      if (s.permanently_full) h.slots.push_back({s.name, "full", 0, 0});
+    const auto& log = bus.log();
+    for (std::size_t i = log.size() > 6 ? log.size() - 6 : 0; i < log.size(); ++i)
+      h.last_messages.push_back(std::to_string(log[i].t).substr(0, 6) + " " + log[i].id + "(" + payload_inside(log[i].payload) + ")");
+    return h;
+  };
+
+  // fires one action now
+  auto fire = [&](const ActionDef& a, double t) {
+    if (!a.id.empty()) rec.action_times[a.id] = t;
+    switch (a.kind) {
+      case ActionKind::request_load: {
+        const auto seq = bus.request("load_product", "client", "cargoservice", "product(" + std::to_string(a.pid.value_or(0)) + ")");
+        request_ids[seq] = a.id.empty() ? "req" + std::to_string(++anonymous) : a.id;
+        request_order.push_back(seq);
+        break;
+      }
+      case ActionKind::deliver_container: {
+        int pid = a.pid.value_or(0);
+        if (!a.pid && cargo) {
+          // the request being served, else the oldest one still pending
+          if (const auto* cur = cargo->cargoservice().current()) pid = cur->pid;
+          else
+            for (const auto& r : cargo->cargoservice().requests())
+              if (r.outcome == "pending") {
+                pid = r.pid;
+                break;
+              }
+        }
+        double mass = 0;
+        if (auto it = weight_of.find(pid); it != weight_of.end()) mass = it->second;
+        if (mass <= 0) {
+          mass = 10;
+          res.warnings.push_back("t=" + std::to_string(t) + ": deliver_container for PID " + std::to_string(pid) +
+                                 " not in the catalog: a 10 kg container was delivered");
+        }
+        if (hw.deliver_container(pid, mass) < 0)
+          res.warnings.push_back("t=" + std::to_string(t) + ": deliver_container: the IOPort is occupied, nothing delivered");
+        break;
+      }
+      case ActionKind::remove_container:
+        if (!hw.remove_container_at_ioport()) res.warnings.push_back("t=" + std::to_string(t) + ": remove_container: the IOPort was empty");
+        break;
+      case ActionKind::sonar_fault: {
+        const hold::SonarFault f = a.mode == SonarFaultMode::out_of_range ? hold::SonarFault::out_of_range
+                                   : a.mode == SonarFaultMode::stuck     ? hold::SonarFault::stuck
+                                   : a.mode == SonarFaultMode::noise     ? hold::SonarFault::noise
+                                                                         : hold::SonarFault::silent;
+        hw.set_sonar_fault(f, a.sigma_cm);
+        if (a.duration_s) ends.push_back({t + *a.duration_s, [&hw] { hw.set_sonar_fault(hold::SonarFault::none, 0); }});
+        break;
+      }
+      case ActionKind::block_cell: {
+        const robot::GridCell c{a.cell.x, a.cell.y};
+        hw.block_cell(c, true);
+        if (a.duration_s) ends.push_back({t + *a.duration_s, [&hw, c] { hw.block_cell(c, false); }});
+        break;
+      }
+      case ActionKind::wheel_slip:
+      case ActionKind::motor_fault: {
+        std::vector<robot::Wheel> ws;
+        if (a.wheel != Wheel::right) ws.push_back(robot::Wheel::left);
+        if (a.wheel != Wheel::left) ws.push_back(robot::Wheel::right);
+        for (auto w : ws) {
+          if (a.kind == ActionKind::wheel_slip) hw.robot().set_wheel_friction(w, a.friction);
+          else hw.robot().set_torque_scale(w, a.torque_scale);
+        }
+        if (a.duration_s) {
+          const bool slip = a.kind == ActionKind::wheel_slip;
+          ends.push_back({t + *a.duration_s, [&hw, ws, slip] {
+                            for (auto w : ws) {
+                              if (slip) hw.robot().restore_wheel_friction(w);
+                              else hw.robot().set_torque_scale(w, 1.0);
+                            }
+                          }});
+        }
+        break;
+      }
+      case ActionKind::push_robot: hw.push_robot(a.impulse[0], a.impulse[1]); break;
+      case ActionKind::create_product: {
+        weight_of[a.product.pid] = a.product.weight;
+        bus.request("createProduct", "client", "productservice", "product(" + to_json(a.product).dump() + ")");
+        break;
+      }
+      case ActionKind::delete_product:
+        bus.request("deleteProduct", "client", "productservice", "product(" + std::to_string(a.pid.value_or(0)) + ")");
+        break;
+      case ActionKind::productservice_outage:
+        if (cargo) {
+          cargo->productservice().set_outage(true);
+          const double d = a.duration_s.value_or(sc.duration_s);
+          ends.push_back({t + d, [cargo] { cargo->productservice().set_outage(false); }});
+        } else {
+          res.warnings.push_back("productservice_outage needs the built-in controller: ignored");
+        }
+        break;
+    }
+  };
+
+  // snapshot hooks: each logged message that changes the hold
+  std::vector<sim::Message> hold_changes;
+  if (opt.on_hold_change)
+    bus.on_log([&](const sim::Message& m) {
+      if (changes_hold(m.id)) hold_changes.push_back(m);
+    });
+
+  // invariants (SPEC.md §5), checked at every controller tick
+  std::map<std::string, int> violation_count;
+  auto violate = [&](double t, const std::string& what) {
+    if (++violation_count[what.substr(0, what.find(':'))] <= 3) rec.violations.push_back({tr6(t), what});
+  };
+  const double W = sc.layout.cols * sc.layout.cell_m, H = sc.layout.rows * sc.layout.cell_m;
+  auto check_invariants = [&](double t) {
+    const auto tr = hw.robot().truth();
+    if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps)) {
+      res.failure = "numerical trouble: the robot's state is not finite at t=" + std::to_string(t);
+      return false;
+    }
+    if (tr.x_m < -0.5 || tr.y_m < -0.5 || tr.x_m > W + 0.5 || tr.y_m > H + 0.5) {
+      res.failure = "numerical trouble: the robot left the hold at t=" + std::to_string(t);
+      return false;
+    }
+    if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
+    std::map<std::string, int> per_slot;
+    for (const auto& k : hw.containers()) {
+      if (!k.present) continue;
+      const auto p = hw.world().pose(k.body).pos;
+      if (!std::isfinite(p[0]) || !std::isfinite(p[2])) {
+        res.failure = "numerical trouble: container " + std::to_string(k.pid) + " is not finite";
+        return false;
+      }
+      const auto pl = hw.place(k);
+      if (pl.where == hold::ContainerPlace::floor)
+        violate(t, "container_lost: container " + std::to_string(k.pid) + " is on the floor at (" + std::to_string(p[0]) + "," + std::to_string(p[1]) + ")");
+      if (pl.tipped) violate(t, "container_tipped: container " + std::to_string(k.pid) + " tipped over");
+      if (pl.where == hold::ContainerPlace::in_slot) ++per_slot[pl.slot_name];
+    }
+    for (const auto& [s, n] : per_slot)
+      if (n > 1) violate(t, "slot_double: " + s + " holds " + std::to_string(n) + " containers");
+    if (cargo) {
+      const auto& cs = cargo->cargoservice();
+      double sum = 0;
+      for (const auto& s : cs.slots())
+        if (s.status == hold::SlotStatus::occupied) {
+          sum += s.weight_kg;
+          // the logical hold must match the physical one
+          bool there = false;
+          for (const auto& k : hw.containers()) {
+            const auto pl = hw.place(k);
+            if (k.present && k.pid == s.pid.value_or(-1) && pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) there = true;
+          }
+          if (!there) violate(t, "slot_mismatch: " + s.name + " is occupied by PID " + std::to_string(s.pid.value_or(0)) + " but no such container rests in it");
+        }
+      if (cs.current_load_kg() > cfg.max_load_kg + 1e-9) violate(t, "overload: the load exceeds MaxLoad");
+      if (std::abs(cs.current_load_kg() - sum) > 1e-6) violate(t, "load_mismatch: the load is not the sum of the stored weights");
+      std::map<std::string, int> reserved;
+      for (const auto& r : cs.requests())
+        if (r.outcome == "pending" && !r.slot.empty()) ++reserved[r.slot];
+      for (const auto& [s, n] : reserved)
+        if (n > 1) violate(t, "slot_reserved_twice: " + s);
+    }
+    return true;
+  };
+  // SLOT5 (permanently full) never assigned: watched on the log
+  std::vector<std::string> full_slots;
+  for (const auto& s : sc.layout.slots)
+    if (s.permanently_full) full_slots.push_back(s.name);
+
+  auto sample = [&](double t) {
+    const auto tr = hw.robot().truth();
+    TraceSample s;
+    s.t = tr6(t);
+    s.x_m = tr.x_m;
+    s.y_m = tr.y_m;
+    s.yaw_deg = tr.yaw_rad * 180.0 / pi;
+    s.v_mps = tr.v_mps;
+    s.omega_dps = tr.omega_rad_s * 180.0 / pi;
+    s.wheel_left_rad_s = tr.wheel_rad_s[0];
+    s.wheel_right_rad_s = tr.wheel_rad_s[1];
+    s.carrying = hw.carrying();
+    s.sonar_cm = hw.last_sonar_cm();
+    s.led = cmd.led_on;
+    return s;
+  };
+
+  std::string end_reason = "duration";
+  std::uint64_t step = 0;
+  for (; step <= total_steps; ++step) {
+    const double t = static_cast<double>(step) * dt;
+    if (step % static_cast<std::uint64_t>(per_tick) == 0) {
+      bus.set_now(t);
+      // timed ends of faults
+      for (std::size_t i = 0; i < ends.size();) {
+        if (ends[i].t <= t + 1e-9) {
+          auto f = ends[i].f;
+          ends.erase(ends.begin() + static_cast<std::ptrdiff_t>(i));
+          f();
+        } else {
+          ++i;
+        }
+      }
+      // message triggers: count new log entries
+      const auto& log = bus.log();
+      for (; log_seen < log.size(); ++log_seen) {
+        const auto& m = log[log_seen];
+        for (auto& p : pend)
+          if (!p.fired && p.a->by_message() && p.due < 0 && p.a->on == m.id && ++p.seen == p.a->nth) p.due = m.t + p.a->delay_s;
+        for (const auto& fs_name : full_slots)
+          if (m.id == "slot_changed" && sim::first_arg(m.payload) == fs_name)
+            violate(m.t, "slot5_assigned: " + fs_name + " (permanently full) changed: " + m.payload);
+      }
+      for (auto& p : pend) {
+        const double due = p.a->at_s ? *p.a->at_s : p.due;
+        if (!p.fired && due >= 0 && due <= t + 1e-9) {
+          p.fired = true;
+          fire(*p.a, t);
+        }
+      }
+      bus.deliver();
+      view = sim::SensorView{};
+      view.t = t;
+      hw.sense(view);
+      ctl->step(view, cmd, bus);
+      bus.deliver();
+      rec.samples.push_back(sample(t));
+      if (!check_invariants(t)) {
+        end_reason = "failed";
+        break;
+      }
+      // hold-changing messages: hand the scene to the snapshot hook
+      if (opt.on_hold_change && !hold_changes.empty()) {
+        const auto scene = hw.scene(hud());
+        for (const auto& m : hold_changes) opt.on_hold_change(t, m, scene);
+        hold_changes.clear();
+      }
+      if (opt.on_frame && opt.frame_hz > 0 && t + 1e-9 >= next_frame) {
+        next_frame += 1.0 / opt.frame_hz;
+        opt.on_frame(t, hw.scene(hud()));
+      }
+      // idle: timeline spent, no request waiting or in progress, the robot still at HOME
+      if (sc.stop_when_idle) {
+        bool spent = ends.empty();
+        for (const auto& p : pend) spent = spent && p.fired;
+        bool requests_done = true;
+        if (cargo) {
+          for (const auto& r : cargo->cargoservice().requests()) requests_done = requests_done && r.outcome != "pending";
+          requests_done = requests_done && !cargo->cargorobot().busy() && !cargo->basicrobot().busy();
+        }
+        const auto tr = hw.robot().truth();
+        const int cx = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m)), cy = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+        const bool home = cx == sc.layout.home.x && cy == sc.layout.home.y && tr.speed_mps < 0.01;
+        if (spent && requests_done && home && bus.idle()) {
+          if (idle_since < 0) idle_since = t;
+          if (t - idle_since >= 1.0) {
+            end_reason = "idle";
+            break;
+          }
+        } else {
+          idle_since = -1;
+        }
+      }
+      if (opt.progress && t >= next_progress) {
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+        const double rtf = wall > 0 ? t / wall : 0;
+        if (tty) std::fprintf(stderr, "\r%s: t=%7.1f / %.0f s  %6.0fx real time ", sc.name.c_str(), t, sc.duration_s, rtf);
+        else std::fprintf(stderr, "%s: t=%.1f / %.0f s (%.0fx real time)\n", sc.name.c_str(), t, sc.duration_s, rtf);
+        next_progress += tty ? 1.0 : std::max(10.0, sc.duration_s / 10);
+      }
+      if (opt.interrupt && opt.interrupt->load()) {
+        res.interrupted = true;
+        end_reason = "interrupted";
+        break;
+      }
+      if (opt.wall_limit_s > 0 &&
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count() > opt.wall_limit_s) {
+        res.failure = "wall-clock limit of " + std::to_string(opt.wall_limit_s) + " s reached at t=" + std::to_string(t);
+        end_reason = "wall_limit";
+        break;
+      }
+    }
+    if (t + 1e-9 >= next_trace) {
+      next_trace += trace_dt;
+      rec.trace.push_back(sample(t));
+    }
+    if (step == total_steps) break;
+    hw.physics_step(cmd);
+    cmd.gripper = sim::GripperCommand::none;
+  }
+  if (tty) std::fprintf(stderr, "\n");
+  (void)ctl_dt;
+
+  // the record
+  rec.sim_time_s = tr6(hw.world().time());
+  rec.end_reason = end_reason;
+  rec.log = bus.log();
+  for (auto& m : rec.log) m.t = tr6(m.t);
+  if (cargo) {
+    for (const auto& r : cargo->cargoservice().requests()) {
+      RequestRecord q;
+      auto it = request_ids.find(r.seq);
+      q.id = it != request_ids.end() ? it->second : "seq" + std::to_string(r.seq);
+      q.pid = r.pid;
+      q.outcome = r.outcome;
+      q.reason = r.outcome == "pending" ? r.waiting : r.reason;
+      q.slot = r.slot;
+      q.t_request = tr6(r.t_request);
+      q.t_decided = r.t_decided < 0 ? -1 : tr6(r.t_decided);
+      q.t_done = r.t_done < 0 ? -1 : tr6(r.t_done);
+      rec.requests.push_back(q);
+    }
+  }
+  // every request ends as exactly one outcome (or pending with what it waits for)
+  for (const auto& q : rec.requests)
+    if (q.outcome == "pending" && q.reason.empty()) violate(rec.sim_time_s, "request_dropped: request " + q.id + " is pending with nothing to wait for");
+  // the final state, from ground truth
+  auto& fin = rec.final;
+  for (const auto& s : sc.layout.slots)
+    if (!s.permanently_full) fin.slots[s.name] = std::nullopt;
+  for (const auto& k : hw.containers()) {
+    const auto pl = hw.place(k);
+    if (k.present && pl.where == hold::ContainerPlace::in_slot) {
+      fin.slots[pl.slot_name] = k.pid;
+      fin.load_kg += k.mass_kg;
+    }
+  }
+  fin.led = cmd.led_on;
+  const auto tr = hw.robot().truth();
+  fin.x_m = tr.x_m;
+  fin.y_m = tr.y_m;
+  fin.yaw_deg = tr.yaw_rad * 180.0 / pi;
+  fin.cell_x = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m));
+  fin.cell_y = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+  const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
+  fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
+  res.fixture_contacts = hw.fixture_contacts();
+  if (res.fixture_contacts > 0)
+    rec.violations.push_back({rec.sim_time_s, "robot_contact: the robot touched a wall, block or slot box during " +
+                                                  std::to_string(res.fixture_contacts) + " physics steps"});
+
+  res.expectations = evaluate_all(sc.expect, rec);
+  res.passed = res.failure.empty() && !res.interrupted && rec.violations.empty();
+  for (const auto& e : res.expectations) res.passed = res.passed && e.passed;
+  // the final hash: every body's exact state, and the logical hold
+  std::uint64_t h = hw.world().state_hash();
+  std::string logical;
+  for (const auto& [k, v] : fin.slots) logical += k + "=" + (v ? std::to_string(*v) : "-") + ";";
+  logical += "led=" + std::to_string(fin.led) + ";msgs=" + std::to_string(rec.log.size());
+  h = fnv(h, logical);
+  res.state_hash = hex64(h);
+  res.steps = step;
+  res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  return res;
+}
+
+std::string events_jsonl(const RunRecord& rec) {
+  std::string out;
+  for (const auto& m : rec.log) {
+    ordered_json j;
+    j["t"] = m.t;
+    j["seq"] = m.seq;
+    j["type"] = std::string(sim::to_string(m.type));
+    j["id"] = m.id;
+    j["from"] = m.from;
+    j["to"] = m.to;
+    j["payload"] = m.payload;
+    j["qak"] = m.qak();
+    out += j.dump();
+    out += '\n';
+  }
+  return out;
+}
+
+std::string trace_csv(const ScenarioDef&, const RunRecord& rec) {
+  std::string out = "t,x_m,y_m,yaw_deg,v_mps,omega_dps,wheel_left_rad_s,wheel_right_rad_s,carrying,sonar_cm,led\n";
+  char buf[256];
+  for (const auto& s : rec.trace) {
+    std::snprintf(buf, sizeof buf, "%.4f,%.5f,%.5f,%.3f,%.5f,%.3f,%.4f,%.4f,%d,%.2f,%d\n", s.t, s.x_m, s.y_m, s.yaw_deg, s.v_mps,
+                  s.omega_dps, s.wheel_left_rad_s, s.wheel_right_rad_s, s.carrying ? 1 : 0, s.sonar_cm, s.led ? 1 : 0);
+    out += buf;
+  }
+  return out;
+}
+
+std::string report_json(const ScenarioDef& sc, const RunResult& r) {
+  const auto& rec = r.record;
+  ordered_json j;
+  j["scenario"] = sc.name;
+  j["file"] = sc.file;
+  j["seed"] = r.seed;
+  j["passed"] = r.passed;
+  j["end_reason"] = rec.end_reason;
+  j["sim_time_s"] = rec.sim_time_s;
+  j["wall_time_s"] = std::round(r.wall_time_s * 1000) / 1000;
+  j["steps"] = r.steps;
+  if (!r.failure.empty()) j["failure"] = r.failure;
+  if (r.interrupted) j["interrupted"] = true;
+  j["expectations"] = ordered_json::array();
+  for (const auto& e : r.expectations)
+    j["expectations"].push_back({{"index", e.index}, {"passed", e.passed}, {"text", e.text}, {"detail", e.detail}});
+  j["requests"] = ordered_json::array();
+  for (const auto& q : rec.requests) {
+    ordered_json o;
+    o["id"] = q.id;
+    o["pid"] = q.pid;
+    o["outcome"] = q.outcome;
+    o["reason"] = q.reason.empty() ? ordered_json(nullptr) : ordered_json(q.reason);
+    o["slot"] = q.slot.empty() ? ordered_json(nullptr) : ordered_json(q.slot);
+    o["t_request"] = q.t_request;
+    o["t_decided"] = q.t_decided < 0 ? ordered_json(nullptr) : ordered_json(q.t_decided);
+    o["t_done"] = q.t_done < 0 ? ordered_json(nullptr) : ordered_json(q.t_done);
+    j["requests"].push_back(o);
+  }
+  ordered_json fin;
+  ordered_json slots = ordered_json::object();
+  for (const auto& [k, v] : rec.final.slots) slots[k] = v ? ordered_json(*v) : ordered_json(nullptr);
+  fin["slots"] = slots;
+  fin["load_kg"] = rec.final.load_kg;
+  fin["led"] = rec.final.led ? "on" : "off";
+  fin["robot"] = {{"cell", {rec.final.cell_x, rec.final.cell_y}},
+                  {"heading", rec.final.heading},
+                  {"x_m", std::round(rec.final.x_m * 1e4) / 1e4},
+                  {"y_m", std::round(rec.final.y_m * 1e4) / 1e4},
+                  {"yaw_deg", std::round(rec.final.yaw_deg * 100) / 100}};
+  j["final"] = fin;
+  j["invariant_violations"] = ordered_json::array();
+  for (const auto& v : rec.violations) j["invariant_violations"].push_back({{"t", v.t}, {"what", v.what}});
+  j["warnings"] = r.warnings;
+  j["state_hash"] = r.state_hash;
+  // the manifest: what produced this run
+  j["manifest"] = {{"version", "0.1.0"}, {"scenario_sha256", sha256_hex(sc.source_text)}, {"physics_hz", sc.config.physics_hz}};
+  return j.dump(2) + "\n";
+}
+
+std::string xml_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      case '\'': o += "&apos;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+std::string junit_xml(const ScenarioDef& sc, const RunResult& r) {
+  int failures = 0;
+  std::ostringstream cases;
+  for (const auto& e : r.expectations) {
+    cases << "    <testcase classname=\"" << xml_escape(sc.name) << "\" name=\"" << e.index << ": " << xml_escape(e.text) << "\" time=\"0\">";
+    if (!e.passed) {
+      ++failures;
+      cases << "<failure message=\"" << xml_escape(e.detail) << "\"/>";
+    }
+    cases << "</testcase>\n";
+  }
+  // the invariants and the run itself, as one more case
+  std::string run_problem = r.failure;
+  if (r.interrupted) run_problem = "interrupted";
+  for (const auto& v : r.record.violations) run_problem += (run_problem.empty() ? "" : "; ") + ("t=" + std::to_string(v.t) + " " + v.what);
+  cases << "    <testcase classname=\"" << xml_escape(sc.name) << "\" name=\"invariants and run\" time=\"" << r.wall_time_s << "\">";
+  if (!run_problem.empty()) {
+    ++failures;
+    cases << "<failure message=\"" << xml_escape(run_problem) << "\"/>";
+  }
+  cases << "</testcase>\n";
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"" << xml_escape(sc.name) << "\" tests=\""
+    << r.expectations.size() + 1 << "\" failures=\"" << failures << "\" errors=\"0\">\n"
+    << cases.str() << "  </testsuite>\n</testsuites>\n";
+  return o.str();
+}
+
+void write_file_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw std::runtime_error("cannot write " + tmp);
+    f << text;
+    f.flush();
+    if (!f) throw std::runtime_error("cannot write " + tmp);
+  }
+  fs::rename(tmp, path);
+}
+
+void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir) {
+  fs::create_directories(dir);
+  write_file_atomic((fs::path(dir) / "events.jsonl").string(), events_jsonl(r.record));
+  write_file_atomic((fs::path(dir) / "trace.csv").string(), trace_csv(sc, r.record));
+  write_file_atomic((fs::path(dir) / "junit.xml").string(), junit_xml(sc, r));
+  write_file_atomic((fs::path(dir) / "report.json").string(), report_json(sc, r));
+}
+
+}  // namespace cargotwin::scenarios

@@ -1,0 +1,73 @@
+#pragma once
+// The scenario runner: builds the twin from a ScenarioDef, runs the loop, fires the timeline,
+// watches the invariants, records what happened, and checks the expectations.
+//
+// The loop (the simulator owns time): every physics step (1/physics_hz) the robot's drives and the
+// gripper act and the Bullet world advances one fixed step. Every 1/controller_hz the runner fires
+// the timeline actions that are due (so an action's time resolution is the controller period),
+// samples the sensors into a SensorView, steps the controller, delivers the bus, records a sample
+// and checks the invariants.
+//
+// inputs : a validated ScenarioDef and RunOptions.
+// outputs: RunResult (the RunRecord, expectation results, final hash); write_outputs() writes
+//          report.json, events.jsonl, trace.csv, junit.xml into a folder, each through a temporary
+//          file renamed when complete, report.json last.
+// fails  : std::runtime_error for a controller library that cannot be loaded (an input error);
+//          numerical trouble (NaN, a body far outside the hold) ends the run as failed, with the reason.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "scenarios/expect.hpp"
+#include "scenarios/run_record.hpp"
+#include "scenarios/scenario.hpp"
+#include "sim/scene.hpp"
+
+namespace cargotwin::scenarios {
+
+struct RunOptions {
+  std::optional<std::uint64_t> seed;     // overrides the scenario's seed
+  std::string controller_path;           // a controller shared library; "" = the built-in "cargo"
+  bool progress = false;                 // progress lines on stderr
+  double wall_limit_s = 0;               // 0 = none; else the run ends as failed ("wall_limit")
+  const std::atomic<bool>* interrupt = nullptr;  // set by a signal handler: end cleanly, marked interrupted
+  // rendering hooks: frames every 1/frame_hz of simulated time (0 = none), and at every message
+  // that changes the hold (slot_changed, led_changed, sonar_changed, loadedProduct, movedProduct...)
+  double frame_hz = 0;
+  std::function<void(double t, const sim::SceneView&)> on_frame;
+  std::function<void(double t, const sim::Message&, const sim::SceneView&)> on_hold_change;
+  // keep a rolling copy of the last seconds of frames, for failure evidence (0 = off)
+  double keep_last_s = 0;
+};
+
+struct RunResult {
+  std::uint64_t seed = 1;
+  RunRecord record;
+  std::vector<ExpectationResult> expectations;
+  bool passed = false;
+  bool interrupted = false;
+  std::string failure;        // why the run itself failed (numerical trouble, wall limit), "" otherwise
+  std::string state_hash;     // hex
+  double wall_time_s = 0;
+  std::uint64_t steps = 0;
+  std::vector<std::string> warnings;
+  int fixture_contacts = 0;   // physics steps with the robot touching a wall, block or bay
+};
+
+RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt = {});
+
+// the report object (report.json's content) and the other outputs, as text
+std::string report_json(const ScenarioDef& sc, const RunResult& r);
+std::string events_jsonl(const RunRecord& rec);
+std::string trace_csv(const ScenarioDef& sc, const RunRecord& rec);
+std::string junit_xml(const ScenarioDef& sc, const RunResult& r);
+// writes them all into dir (created if needed); the report last, every file via a temporary name
+void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir);
+// write a file atomically: dir/name.tmp then rename
+void write_file_atomic(const std::string& path, const std::string& text);
+std::string xml_escape(const std::string& s);
+
+}  // namespace cargotwin::scenarios
