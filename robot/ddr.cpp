@@ -52,6 +52,7 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
     w.pos = {x + std::sin(yaw) * ly, y - std::cos(yaw) * ly, p.wheel_radius_m};
     w.yaw = yaw;
     w.friction = p.wheel_friction;
+    w.friction_anchor = false;  // a rolling tyre: anchored only while the brake holds it (physics_step)
     wheels_[i] = world.add_body(w);
     world.add_hinge(chassis_, wheels_[i], {0, side * p.wheel_half_track_m, p.wheel_radius_m}, {0, 0, 0}, {0, 1, 0}, {0, 1, 0});
   }
@@ -89,6 +90,7 @@ void Robot::physics_step(const sim::Commands& cmd) {
       t = std::clamp(-p_.brake_damping * w - p_.brake_stiffness * (angle_[i] - brake_angle_[i]), -t_max, t_max);
       if (std::abs(t) >= t_max) brake_angle_[i] = angle_[i] + t / p_.brake_stiffness;  // slipping brake: the spring does not wind up
     }
+    if (braking_[i] != cmd.brake) world_.set_friction_anchor(wheels_[i], cmd.brake);
     braking_[i] = cmd.brake;
     torque_[i] = t;
     // forward torque = about +y on the wheel, the reaction about -y on the chassis

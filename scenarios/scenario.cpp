@@ -823,7 +823,10 @@ const std::vector<std::string>& known_message_ids() {
       "getAllProducts", "getAllProductsAnswer",
       // basicrobot
       "cmd", "step", "stepdone", "stepfailed", "moverobot", "moverobotdone", "moverobotfailed", "setdirection",
-      "getrobotstate", "robotstate", "getenvmap", "envmap", "engage", "engagedone", "engagerefused", "disengage",
+      "setdirectiondone", "setdirectionfailed", "getrobotstate", "robotstate", "getenvmap", "envmap", "engage",
+      "engagedone", "engagerefused", "disengage", "obstacle",
+      // the gripper
+      "take_container", "containertaken", "takefailed", "release_container", "containerreleased", "releasefailed",
       // events
       "stop", "resume", "alarm", "container_trigger", "container_absence", "sonar_error", "problem_solved",
       "slot_changed", "sonar_changed", "led_changed", "sonardata"};

@@ -90,6 +90,8 @@ World::World(const WorldConfig& cfg) : impl_(std::make_unique<Impl>()), dt_(1.0 
   si.m_splitImpulsePenetrationThreshold = -0.01;
   // a fixed solver order: randomisation would still be deterministic, but we keep it plain
   si.m_solverMode = SOLVER_USE_WARMSTARTING;
+  // stop iterating once the impulses have converged (a fixed rule: deterministic)
+  si.m_leastSquaresResidualThreshold = cfg.residual_threshold;
 }
 
 World::~World() {
@@ -120,19 +122,21 @@ BodyId World::add_body(const BodyDef& def) {
     compound->addChildShape(t, s.get());
     slot.shapes.push_back(std::move(s));
   }
+  btCollisionShape* shape = compound.get();
+  if (def.parts.size() == 1 && def.parts[0].offset == Vec3{0, 0, 0}) shape = slot.shapes.front().get();
   btVector3 inertia(0, 0, 0);
   if (def.mass > 0) {
     if (def.inertia)
       inertia = local(*def.inertia);
     else
-      compound->calculateLocalInertia(def.mass, inertia);
+      shape->calculateLocalInertia(def.mass, inertia);
   }
   btTransform start;
   start.setIdentity();
   start.setOrigin(to_bt(def.pos));
   start.setRotation(btQuaternion(btVector3(0, 0, 1), -def.yaw));
   slot.motion = std::make_unique<btDefaultMotionState>(start);
-  btRigidBody::btRigidBodyConstructionInfo info(def.mass, slot.motion.get(), compound.get(), inertia);
+  btRigidBody::btRigidBodyConstructionInfo info(def.mass, slot.motion.get(), shape, inertia);
   info.m_friction = def.friction;
   info.m_rollingFriction = def.rolling_friction;
   info.m_restitution = def.restitution;
@@ -140,6 +144,10 @@ BodyId World::add_body(const BodyDef& def) {
   info.m_angularDamping = def.angular_damping;
   slot.body = std::make_unique<btRigidBody>(info);
   slot.body->setActivationState(DISABLE_DEACTIVATION);
+  // friction anchors: a sticking contact keeps its anchor point, so a held wheel or a resting box
+  // does not creep under a steady sideways load (velocity-only friction lets it drift)
+  if (def.mass > 0 && def.friction_anchor)
+    slot.body->setCollisionFlags(slot.body->getCollisionFlags() | btCollisionObject::CF_HAS_FRICTION_ANCHOR);
   slot.shapes.push_back(std::move(compound));
 
   auto& bodies = impl_->bodies;
@@ -281,6 +289,12 @@ void World::apply_force(BodyId id, const Vec3& f, const Vec3& at_local) {
 }
 
 void World::apply_impulse(BodyId id, const Vec3& imp) { impl_->get(id).body->applyCentralImpulse(to_bt(imp)); }
+void World::set_friction_anchor(BodyId id, bool on) {
+  auto* b = impl_->get(id).body.get();
+  const int f = b->getCollisionFlags();
+  b->setCollisionFlags(on ? (f | btCollisionObject::CF_HAS_FRICTION_ANCHOR) : (f & ~btCollisionObject::CF_HAS_FRICTION_ANCHOR));
+}
+
 void World::set_friction(BodyId id, double mu) { impl_->get(id).body->setFriction(mu); }
 double World::friction(BodyId id) const { return impl_->get(id).body->getFriction(); }
 

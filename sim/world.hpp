@@ -54,6 +54,7 @@ struct BodyDef {
   double rolling_friction = 0;
   double restitution = 0;
   double linear_damping = 0, angular_damping = 0;
+  bool friction_anchor = true;  // sticking contacts keep their anchor (no creep under a steady load)
 };
 
 struct Pose {
@@ -71,7 +72,8 @@ struct RayHit {
 
 struct WorldConfig {
   double physics_hz = 240;
-  int solver_iterations = 60;
+  int solver_iterations = 20;
+  double residual_threshold = 1e-7;  // the solver stops early below this squared residual
   double gravity = 9.81;
 };
 
@@ -120,6 +122,7 @@ class World {
   void apply_force(BodyId id, const Vec3& force_hold, const Vec3& at_local);
   void apply_impulse(BodyId id, const Vec3& impulse_hold);     // N*s at the centre of mass
   void set_friction(BodyId id, double mu);
+  void set_friction_anchor(BodyId id, bool on);
   double friction(BodyId id) const;
 
   // closest hit along a segment, ignoring the listed bodies
