@@ -11,6 +11,8 @@ constexpr double pi = std::numbers::pi;
 constexpr double wall_t = 0.10;   // perimeter wall thickness, m
 constexpr double wall_h = 0.50;   // wall and block height, m
 constexpr double bay_t = 0.03;    // slot bay wall thickness, m
+// roller beds (IOPort and bays): with the container's 0.5, a rolling resistance of 2% of the weight
+constexpr double roller_friction = 0.04;
 
 // a shape part centred at the body origin; fixtures are unrotated, so only the origin matters
 sim::ShapePart box(double hx, double hy, double hz) { return {sim::ShapePart::box, {hx, hy, hz}, {0, 0, 0}}; }
@@ -66,7 +68,7 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
       }
       // a bay: a roller bed and three walls, open towards the robot's pose
       const double bed = slot_bed_top_m();
-      add_fixture("slot", s->name, {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, 0.1, block_green);
+      add_fixture("slot", s->name, {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, block_green);
       const int ox = s->pose->x - k.x, oy = s->pose->y - k.y;  // the open side
       const int sides[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
       for (const auto& sd : sides) {
@@ -81,7 +83,7 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
   {
     const sim::Vec3 m = centre(L.ioport_cell);
     const double bed = ioport_bed_top_m();
-    add_fixture("ioport", "", {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, 0.1, {0.55f, 0.6f, 0.35f, 1});
+    add_fixture("ioport", "", {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, {0.55f, 0.6f, 0.35f, 1});
     const double ddx = L.ioport_cell.x - L.ioport_pickup.x, ddy = L.ioport_cell.y - L.ioport_pickup.y;  // outwards
     const double sonar_z = bed + 0.75 * cfg_.dfree_cm / 100.0;
     const double arm_len = c / 2;
@@ -145,6 +147,11 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
     for (const auto& o : world_->contacts(b))
       for (const auto& f : fixtures_)
         if (f.body == o && f.role != "floor") ++fixture_contacts_;
+  // and the crates a scenario put in the way
+  for (const auto& b : robot_->bodies())
+    for (const auto& o : world_->contacts(b))
+      for (const auto& [cell, id] : blocks_)
+        if (id == o) ++fixture_contacts_;
 }
 
 void HoldWorld::gripper_step(const sim::Commands& cmd) {

@@ -121,7 +121,7 @@ void BasicRobot::start_moverobot(GridCell target, const std::string& requester, 
   auto p = plan(cfg_.map, c, d, target);
   if (!p) {
     plan_.clear();
-    bus.reply("moverobotfailed", name_, requester, sim::make_term("moverobotfailed", {"n", "unreachable"}));
+    bus.reply("moverobotfailed", name_, requester, sim::make_term("moverobotfailed", {"n", "n"}));
     mode_ = Mode::idle;
     requester_.clear();
     prims_.clear();
@@ -263,7 +263,17 @@ void BasicRobot::estimate(const sim::SensorView& v, double dt) {
   // encoder speed, lightly filtered (the encoders are quantised)
   v_est_ += 0.5 * (ds / dt - v_est_);
   w_est_ = v.gyro_z_rad_s;
+  enc_s_ += ds;
   if (v.fix_fresh) {
+    // slip: compare the distance the encoders report with the distance the fixes show
+    fixes_.push_back({v.t, v.fix_x_m, v.fix_y_m, enc_s_});
+    while (fixes_.size() > 2 && v.t - fixes_[1].t >= cfg_.slip_window_s) fixes_.erase(fixes_.begin());
+    const auto& a = fixes_.front();
+    if (v.t - a.t >= cfg_.slip_window_s - 1e-9) {
+      const double d_fix = std::hypot(v.fix_x_m - a.x, v.fix_y_m - a.y);
+      const double d_enc = std::abs(enc_s_ - a.enc_s);
+      if (std::abs(d_enc - d_fix) > cfg_.slip_abs_m + cfg_.slip_rel * d_fix) slip_until_ = v.t + cfg_.slip_hold_s;
+    }
     x_ += cfg_.fix_gain * (v.fix_x_m - x_);
     y_ += cfg_.fix_gain * (v.fix_y_m - y_);
     yaw_ = wrap(yaw_ + cfg_.fix_gain * wrap(v.fix_yaw_rad - yaw_));
@@ -308,9 +318,13 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
         }
       } else {
         blocked_since_ = -1;
-        const double mag = std::min(cfg_.v_max_m_s, std::sqrt(2.0 * cfg_.a_dec_m_s2 * std::abs(s_rem)));
+        const double vmax = slipping() ? cfg_.slip_v_max_m_s : cfg_.v_max_m_s;
+        const double adec = slipping() ? cfg_.slip_a_dec_m_s2 : cfg_.a_dec_m_s2;
+        const double mag = std::min(vmax, std::sqrt(2.0 * adec * std::abs(s_rem)));
         v_des = std::abs(s_rem) < 0.03 ? 2.0 * s_rem : std::copysign(mag, s_rem);
       }
+      // never into something: whatever the plan says, stop short of an obstacle right ahead
+      if (v_des > 0 && v.front_range_m < p.chassis_radius_m + cfg_.stop_margin_m) v_des = 0;
       // heading towards the line (pure-pursuit-like), reversed when backing up
       const double back = s_rem < 0 ? -1.0 : 1.0;
       const double yaw_ref = pr.dir_yaw - back * std::atan(4.0 * e_right) * (std::abs(s_rem) > 0.03 ? 1.0 : 0.0);

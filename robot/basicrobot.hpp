@@ -38,11 +38,16 @@ struct BasicRobotConfig {
   RobotParams params;
   double v_max_m_s = 0.5;
   double a_acc_m_s2 = 0.8;
-  double a_dec_m_s2 = 0.6;
+  double a_dec_m_s2 = 0.45;          // within what the drives can brake with a 500 kg load
   double omega_max_rad_s = 1.6;
   double alpha_rad_s2 = 3.0;
   double obstacle_wait_s = 3.0;
   double fix_gain = 0.25;  // share of each localisation fix's innovation taken into the estimate
+  // wheel slip: over slip_window_s the encoders' distance and the fixes' distance disagree by more
+  // than slip_abs_m + slip_rel * |fix distance|; then for slip_hold_s the robot drives gently
+  double slip_window_s = 0.5, slip_abs_m = 0.03, slip_rel = 0.25, slip_hold_s = 3.0;
+  double slip_v_max_m_s = 0.15, slip_a_dec_m_s2 = 0.15;
+  double stop_margin_m = 0.02;  // emergency stop: anything closer than this in front of the chassis
 };
 
 class BasicRobot final : public sim::Actor {
@@ -60,6 +65,7 @@ class BasicRobot final : public sim::Actor {
   Dir dir() const;
   bool busy() const { return !prims_.empty() || mode_ != Mode::idle; }
   bool halted() const { return halted_; }
+  bool slipping() const { return t_ < slip_until_; }
   std::string task() const;
 
  private:
@@ -102,6 +108,13 @@ class BasicRobot final : public sim::Actor {
   double t_ = 0;
   double step_t0_ = 0;
   std::string engaged_by_;
+  // slip detection: recent fixes and the encoder distance at each
+  struct FixMark {
+    double t, x, y, enc_s;
+  };
+  std::vector<FixMark> fixes_;
+  double enc_s_ = 0;          // accumulated encoder distance, m
+  double slip_until_ = -1;
 };
 
 }  // namespace cargotwin::robot

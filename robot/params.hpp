@@ -16,7 +16,7 @@ struct RobotParams {
   double chassis_bottom_m = 0.04;     // ground clearance
   double chassis_top_m = 0.20;
   double chassis_mass_kg = 120;       // frame, batteries, drives
-  double deck_half_m = 0.16;          // square deck plate, half side
+  double deck_half_m = 0.14;          // square deck plate, half side (its corners stay inside the round body)
   double deck_thickness_m = 0.02;     // deck top = chassis_top + thickness = 0.22 m
   double deck_friction = 0.0;         // roller deck: the gripper, not friction, holds the load sideways
   // drive wheels (hub motors with solid tyres)
@@ -53,7 +53,7 @@ struct RobotParams {
   // the gripper: a 2-axis servo clamp that slides a container along the deck's rollers
   double gripper_reach_m = 0.5;        // from the deck centre to the cell in front (one cell)
   double gripper_speed_m_s = 0.25;
-  double gripper_max_force_n = 400;   // below the braked wheels' grip: pulling never drags the robot
+  double gripper_max_force_n = 250;   // 2.5x what 500 kg needs on the rollers, far below the braked wheels' grip
   double gripper_hold_force_n = 4000;
 };
 

@@ -71,6 +71,19 @@ TEST_CASE("tf25 is the layout of the contract", "[layout]") {
   CHECK_FALSE(is_builtin_layout("tf26"));
 }
 
+TEST_CASE("layout_json writes a layout document that parses back to the same layout", "[layout]") {
+  CHECK(layout_json(builtin_layout("tf25")) == tf25());
+  json j = tf25();
+  j["map"][0] = "1111111";
+  j["home"] = {{"cell", {6, 4}}, {"facing", "up"}};
+  const LayoutDef a = parse_layout(j, "t.json", "");
+  const LayoutDef b = parse_layout(layout_json(a), "t.json", "");
+  CHECK(b.map == a.map);
+  CHECK(b.home == Cell{6, 4});
+  CHECK(b.home_facing == Heading::up);
+  CHECK(layout_json(b) == layout_json(a));
+}
+
 TEST_CASE("grid queries: inside, free, slot", "[layout]") {
   const LayoutDef l = builtin_layout("tf25");
   CHECK(l.inside({0, 0}));

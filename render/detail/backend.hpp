@@ -1,0 +1,27 @@
+#pragma once
+// Private to render/: the backend interface behind Renderer, and the OSMesa factory.
+#include <memory>
+#include <string>
+
+#include "render/renderer.hpp"
+
+namespace cargotwin::render {
+
+struct Renderer::Impl {
+  virtual ~Impl() = default;
+  // the scene only (no HUD), width x height RGB8, top row first; camera already validated
+  virtual Image render(const sim::SceneView& scene, const std::string& camera) = 0;
+  virtual bool available() const = 0;
+  virtual std::string info() const = 0;
+  RenderOptions opts;
+  std::string why_not;
+};
+
+namespace detail {
+// the left part of the image the scene is fitted into (the HUD sidebar covers the rest), px
+int scene_region_width(const RenderOptions& opts);
+// an OSMesa backend, or nullptr with the reason in *why (no OpenGL built in, context failure, ...)
+std::unique_ptr<Renderer::Impl> make_osmesa(const RenderOptions& opts, std::string* why);
+}  // namespace detail
+
+}  // namespace cargotwin::render

@@ -1,0 +1,917 @@
+// The OSMesa backend: OpenGL 3.3 (compatibility profile, GLSL 330) in Mesa's software rasteriser
+// (llvmpipe), no display needed. One frame, into a multisampled target when samples > 1:
+//   1. opaque bodies near to far with the floor last (hidden fragments fail the early depth
+//      test), lit per vertex (faces are flat: exact for boxes, smooth enough for wheels and
+//      spheres); the stencil marks where the floor (2) or a floor marking (1) shows;
+//   2. label decals (text textures from stb_truetype) on the bodies' upward faces;
+//   3. the cell grid as anti-aliased lines darkening the floor pixels (multiplicative blend);
+//   4. soft shadows: per caster the convex hull of its outline flattened along the key light,
+//      with a fringe whose width grows with the height that cast it (a penumbra), gathered as
+//      "max" in the alpha channel over floor pixels, then one pass darkening them by it;
+//   5. translucent bodies (LED glow, beams with alpha) far to near; then resolve and read back.
+// Per-pixel work is kept minimal on purpose: llvmpipe pays for every fragment instruction and
+// every triangle; a shadow-map lookup per floor pixel cost more than all of the above together.
+//
+// Static geometry (unit cube, cylinders with stripes and spokes, spheres, a label quad, a glow
+// disc) lives in one VBO made at start-up; a body is one draw call with its own model matrix.
+#define GL_GLEXT_PROTOTYPES 1
+#include <GL/osmesa.h>
+#include <GL/gl.h>
+#include <GL/glext.h>
+
+#include <algorithm>
+#include <cmath>
+#include <array>
+#include <map>
+#include <numbers>
+#include <stdexcept>
+#include <vector>
+
+#include "render/detail/backend.hpp"
+#include "render/detail/camera.hpp"
+#include "render/detail/text_raster.hpp"
+
+namespace cargotwin::render {
+namespace {
+
+using detail::Mat4;
+using detail::Vec3;
+
+// --- shaders -------------------------------------------------------------------------------------
+// One source, compiled in variants by feature flags rather than switched by uniforms.
+enum Feature : int { kLabel = 1, kEmissive = 2, kFade = 4 };  // kFade: colour, alpha x vertex weight
+
+const char* kSceneVs = R"(
+layout(location = 0) in vec3 a_pos;
+layout(location = 1) in vec3 a_nrm;
+layout(location = 2) in vec3 a_uvm;   // texture u, v, and a mark weight (stripes, spokes)
+uniform mat4 u_model;       // local -> hold frame
+uniform mat3 u_nmat;        // normals, local -> hold frame
+uniform mat4 u_view_proj;   // hold frame -> clip
+uniform vec4 u_color;
+uniform float u_mark;       // how strongly the mesh's marks show
+uniform vec3 u_key_dir;     // toward the key light (hold frame, unit)
+uniform vec3 u_fill_dir;    // toward the fill light
+out vec4 v_color;
+#if LABEL
+out vec2 v_uv;
+#endif
+void main() {
+  gl_Position = u_view_proj * (u_model * vec4(a_pos, 1.0));
+#if FADE
+  v_color = vec4(u_color.rgb, u_color.a * a_uvm.z);   // glows and shadow strengths
+#elif EMISSIVE
+  v_color = u_color;
+#else
+  // marks: light on dark bodies, dark on light ones
+  vec3 base = u_color.rgb;
+  float lum = dot(base, vec3(0.299, 0.587, 0.114));
+  vec3 mark_c = lum < 0.45 ? vec3(0.80, 0.80, 0.78) : base * 0.45;
+  base = mix(base, mark_c, clamp(a_uvm.z * u_mark, 0.0, 1.0));
+  // sky/ground ambient, a fill light from the IOPort side, the key light from the back left
+  vec3 n = normalize(u_nmat * a_nrm);
+  vec3 ambient = mix(vec3(0.33, 0.34, 0.36), vec3(0.50, 0.52, 0.55), 0.5 + 0.5 * n.z);
+  float fill = 0.30 * max(dot(n, u_fill_dir), 0.0);
+  float key = 0.50 * max(dot(n, u_key_dir), 0.0);
+  v_color = vec4(base * (ambient + fill + key), u_color.a);
+#endif
+#if LABEL
+  v_uv = a_uvm.xy;
+#endif
+}
+)";
+
+const char* kSceneFs = R"(
+in vec4 v_color;
+#if LABEL
+in vec2 v_uv;
+uniform sampler2D u_label;   // coverage in .r
+#endif
+out vec4 o_color;
+void main() {
+  o_color = v_color;
+#if LABEL
+  o_color.a *= texture(u_label, v_uv).r;
+#endif
+}
+)";
+
+// --- meshes --------------------------------------------------------------------------------------
+
+struct Vtx {
+  float p[3], n[3], uvm[3];
+};
+
+struct MeshRange {
+  GLint first = 0;
+  GLsizei count = 0;
+};
+
+void push(std::vector<Vtx>& v, Vec3 p, Vec3 n, double u, double w, double mark) {
+  v.push_back({{float(p.x), float(p.y), float(p.z)}, {float(n.x), float(n.y), float(n.z)},
+               {float(u), float(w), float(mark)}});
+}
+
+// the unit cube [-1, 1]^3, 6 faces of 2 triangles
+void make_cube(std::vector<Vtx>& v) {
+  for (int axis = 0; axis < 3; ++axis)
+    for (int sign = -1; sign <= 1; sign += 2) {
+      auto corner = [&](double a, double b) {
+        double c[3];
+        c[axis] = sign;
+        c[(axis + 1) % 3] = a;
+        c[(axis + 2) % 3] = b;
+        return Vec3{c[0], c[1], c[2]};
+      };
+      double nn[3] = {0, 0, 0};
+      nn[axis] = sign;
+      const Vec3 n{nn[0], nn[1], nn[2]};
+      const Vec3 q[4] = {corner(-1, -1), corner(1, -1), corner(1, 1), corner(-1, 1)};
+      for (int i : {0, 1, 2, 0, 2, 3}) push(v, q[i], n, 0, 0, 0);
+    }
+}
+
+// the unit cylinder (radius 1, z in [-1, 1]) with n segments. With marks: 4 light stripes on the
+// tread and caps with a hub, 4 spokes and a plain rim, so a turning wheel shows its rotation.
+void make_cylinder_n(std::vector<Vtx>& v, int n, bool marks) {
+  auto ang = [&](int i) { return 2.0 * std::numbers::pi * i / n; };
+  const int spoke = n / 4;  // segments between stripes
+  for (int i = 0; i < n; ++i) {
+    const double a0 = ang(i), a1 = ang(i + 1);
+    const Vec3 n0{std::cos(a0), std::sin(a0), 0}, n1{std::cos(a1), std::sin(a1), 0};
+    const double mark = marks && i % spoke == 0 ? 1.0 : 0.0;
+    const Vec3 p00 = n0 + Vec3{0, 0, -1}, p10 = n1 + Vec3{0, 0, -1}, p01 = n0 + Vec3{0, 0, 1}, p11 = n1 + Vec3{0, 0, 1};
+    push(v, p00, n0, 0, 0, mark), push(v, p10, n1, 0, 0, mark), push(v, p11, n1, 0, 0, mark);
+    push(v, p00, n0, 0, 0, mark), push(v, p11, n1, 0, 0, mark), push(v, p01, n0, 0, 0, mark);
+    // caps as rings: hub (0 .. 0.3), spokes (0.3 .. 0.85), rim (0.85 .. 1); one fan without marks
+    for (int side = -1; side <= 1; side += 2) {
+      const Vec3 cn{0, 0, double(side)};
+      const double rings_m[4] = {0.0, 0.3, 0.85, 1.0}, rings_p[2] = {0.0, 1.0};
+      const double marks_m[3] = {0.75, mark, 0.0}, marks_p[1] = {0.0};
+      const double* rings = marks ? rings_m : rings_p;
+      const double* mk = marks ? marks_m : marks_p;
+      for (int r = 0; r < (marks ? 3 : 1); ++r) {
+        const Vec3 i0 = Vec3{std::cos(a0) * rings[r], std::sin(a0) * rings[r], double(side)};
+        const Vec3 i1 = Vec3{std::cos(a1) * rings[r], std::sin(a1) * rings[r], double(side)};
+        const Vec3 o0 = Vec3{std::cos(a0) * rings[r + 1], std::sin(a0) * rings[r + 1], double(side)};
+        const Vec3 o1 = Vec3{std::cos(a1) * rings[r + 1], std::sin(a1) * rings[r + 1], double(side)};
+        push(v, i0, cn, 0, 0, mk[r]), push(v, o0, cn, 0, 0, mk[r]), push(v, o1, cn, 0, 0, mk[r]);
+        if (r > 0) push(v, i0, cn, 0, 0, mk[r]), push(v, o1, cn, 0, 0, mk[r]), push(v, i1, cn, 0, 0, mk[r]);
+      }
+    }
+  }
+}
+void make_cylinder(std::vector<Vtx>& v) { make_cylinder_n(v, 20, true); }
+void make_cylinder_lo(std::vector<Vtx>& v) { make_cylinder_n(v, 8, false); }
+
+// a unit disc in the xy plane, weight 1 at the centre fading to 0 at the rim (glows)
+void make_disc(std::vector<Vtx>& v) {
+  const int n = 20;
+  for (int i = 0; i < n; ++i) {
+    const double a0 = 2 * std::numbers::pi * i / n, a1 = 2 * std::numbers::pi * (i + 1) / n;
+    push(v, {0, 0, 0}, {0, 0, 1}, 0, 0, 1);
+    push(v, {std::cos(a0), std::sin(a0), 0}, {0, 0, 1}, 0, 0, 0);
+    push(v, {std::cos(a1), std::sin(a1), 0}, {0, 0, 1}, 0, 0, 0);
+  }
+}
+
+// the unit sphere with the given stacks and slices
+void make_sphere_n(std::vector<Vtx>& v, int stacks, int slices) {
+  auto pt = [&](int s, int k) {
+    const double th = std::numbers::pi * s / stacks, ph = 2 * std::numbers::pi * k / slices;
+    return Vec3{std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)};
+  };
+  for (int s = 0; s < stacks; ++s)
+    for (int k = 0; k < slices; ++k) {
+      const Vec3 a = pt(s, k), b = pt(s + 1, k), c = pt(s + 1, k + 1), d = pt(s, k + 1);
+      // the poles' quads are triangles
+      if (s > 0) for (const Vec3& p : {a, b, c}) push(v, p, p, 0, 0, 0);
+      if (s + 1 < stacks) for (const Vec3& p : {a, c, d}) push(v, p, p, 0, 0, 0);
+    }
+}
+void make_sphere(std::vector<Vtx>& v) { make_sphere_n(v, 8, 14); }
+void make_sphere_lo(std::vector<Vtx>& v) { make_sphere_n(v, 4, 6); }
+
+// a unit quad in the xy plane facing +z; texture v = 0 at the top (+y) edge
+void make_quad(std::vector<Vtx>& v) {
+  const Vec3 n{0, 0, 1};
+  const Vec3 q[4] = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
+  const double uv[4][2] = {{0, 1}, {1, 1}, {1, 0}, {0, 0}};
+  for (int i : {0, 1, 2, 0, 2, 3}) push(v, q[i], n, uv[i][0], uv[i][1], 0);
+}
+
+// --- per-frame draw items ------------------------------------------------------------------------
+
+// *_lo: few triangles, for beams and shadows (llvmpipe pays for every triangle set up)
+enum class MeshId { cube, cylinder, sphere, quad, cylinder_lo, sphere_lo, disc };
+constexpr int kMeshes = 7;
+
+struct DrawItem {
+  MeshId mesh = MeshId::cube;
+  Mat4 model;
+  sim::Rgba color;
+  int features = 0;     // Feature flags of the program that draws it
+  float mark = 0;
+  bool casts = true;    // casts a shadow on the floor
+  bool floor = false;   // the floor itself: drawn last among opaque items
+  bool receives = false;  // a floor marking: shadows fall on it
+  GLuint texture = 0;   // label texture
+  double depth = 0;     // view depth of the centre, for sorting
+  size_t order = 0;     // scene order, the tie-breaker
+};
+
+// 3x3 inverse-transpose of a model matrix's linear part (the normal matrix), column-major
+std::array<float, 9> normal_matrix(const Mat4& m) {
+  const double a = m.at(0, 0), b = m.at(0, 1), c = m.at(0, 2);
+  const double d = m.at(1, 0), e = m.at(1, 1), f = m.at(1, 2);
+  const double g = m.at(2, 0), h = m.at(2, 1), i = m.at(2, 2);
+  // cofactors; inverse-transpose = cofactor matrix / det
+  const double A = e * i - f * h, B = -(d * i - f * g), C = d * h - e * g;
+  const double D = -(b * i - c * h), E = a * i - c * g, F = -(a * h - b * g);
+  const double G = b * f - c * e, H = -(a * f - c * d), I = a * e - b * d;
+  const double det = a * A + b * B + c * C;
+  const double k = std::abs(det) > 1e-30 ? 1.0 / det : 0.0;
+  return {float(A * k), float(D * k), float(G * k), float(B * k), float(E * k),
+          float(H * k), float(C * k), float(F * k), float(I * k)};
+}
+
+std::array<float, 16> to_float(const Mat4& m) {
+  std::array<float, 16> f{};
+  for (int i = 0; i < 16; ++i) f[i] = static_cast<float>(m.m[i]);
+  return f;
+}
+
+Vec3 column(const Mat4& m, int c) { return {m.at(0, c), m.at(1, c), m.at(2, c)}; }
+
+Mat4 basis(const Vec3& x, const Vec3& y, const Vec3& z, const Vec3& t) {
+  Mat4 m;
+  const Vec3 cols[4] = {x, y, z, t};
+  for (int c = 0; c < 4; ++c) m.at(0, c) = cols[c].x, m.at(1, c) = cols[c].y, m.at(2, c) = cols[c].z;
+  return m;
+}
+
+bool finite_body(const sim::VisualBody& b) {
+  for (double v : b.pos)
+    if (!std::isfinite(v)) return false;
+  for (double v : b.quat)
+    if (!std::isfinite(v)) return false;
+  for (double v : b.half)
+    if (!std::isfinite(v) || v <= 0) return false;
+  return b.color.a > 0.001f;
+}
+
+float luminance(const sim::Rgba& c) { return 0.299f * c.r + 0.587f * c.g + 0.114f * c.b; }
+
+// flat things lying on the floor (markings): they receive shadows and cast none
+bool floor_marking(const sim::VisualBody& b) {
+  return b.role == "floor" || b.role == "home" || b.role == "ioport" || (b.pos[2] + b.half[2] < 0.01 && b.pos[2] > -0.05);
+}
+
+// the points whose flattened convex hull is a body's shadow (all shapes are convex), local frame
+const std::vector<Vec3>& proxy_points(MeshId mesh) {
+  static const std::vector<Vec3> cube = [] {
+    std::vector<Vec3> p;
+    for (int i = 0; i < 8; ++i) p.push_back({(i & 1) ? 1.0 : -1.0, (i & 2) ? 1.0 : -1.0, (i & 4) ? 1.0 : -1.0});
+    return p;
+  }();
+  static const std::vector<Vec3> cylinder = [] {
+    std::vector<Vec3> p;
+    for (int i = 0; i < 12; ++i)
+      for (double z : {-1.0, 1.0}) p.push_back({std::cos(i * std::numbers::pi / 6), std::sin(i * std::numbers::pi / 6), z});
+    return p;
+  }();
+  static const std::vector<Vec3> sphere = [] {
+    std::vector<Vec3> p = {{0, 0, 1}, {0, 0, -1}};
+    for (int s = 1; s < 4; ++s)
+      for (int k = 0; k < 8; ++k) {
+        const double th = std::numbers::pi * s / 4, ph = std::numbers::pi * k / 4;
+        p.push_back({std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)});
+      }
+    return p;
+  }();
+  return mesh == MeshId::cube || mesh == MeshId::quad ? cube : (mesh == MeshId::cylinder || mesh == MeshId::cylinder_lo) ? cylinder : sphere;
+}
+
+struct P2 {
+  double x, y;
+  double w = 0;  // penumbra width at this point, m
+};
+
+// convex hull, counter-clockwise (Andrew's monotone chain); fixed order in, fixed order out
+std::vector<P2> convex_hull(std::vector<P2> pts) {
+  std::sort(pts.begin(), pts.end(), [](const P2& a, const P2& b) { return a.x != b.x ? a.x < b.x : a.y < b.y; });
+  if (pts.size() < 3) return pts;
+  auto turn = [](const P2& o, const P2& a, const P2& b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); };
+  std::vector<P2> h(2 * pts.size());
+  size_t k = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    while (k >= 2 && turn(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  for (size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && turn(h[k - 2], h[k - 1], pts[i]) <= 0) --k;
+    h[k++] = pts[i];
+  }
+  h.resize(k - 1);
+  return h;
+}
+
+constexpr double kShadowPlane = 0.006;  // m above the floor: where shadow outlines are taken
+constexpr double kGridZ = 0.0;          // m: grid lines lie on the floor
+constexpr double kShadowDepth = 0.30;   // the share of a floor pixel's brightness lost in full shadow
+
+// --- the backend ---------------------------------------------------------------------------------
+
+class OsMesaRenderer final : public Renderer::Impl {
+ public:
+  explicit OsMesaRenderer(const RenderOptions& o) : w_(o.width), h_(o.height), samples_(o.samples) { opts = o; }
+
+  // context, meshes, targets; throws std::runtime_error with the reason when one fails (the
+  // destructor then frees what was made)
+  void init() {
+    const int attrs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_STENCIL_BITS, 8,
+                         OSMESA_ACCUM_BITS, 0, OSMESA_PROFILE, OSMESA_COMPAT_PROFILE,
+                         OSMESA_CONTEXT_MAJOR_VERSION, 3, OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+    ctx_ = OSMesaCreateContextAttribs(attrs, nullptr);
+    if (!ctx_) throw std::runtime_error("OSMesaCreateContextAttribs failed (no OpenGL 3.3 from Mesa)");
+    fb_.assign(static_cast<size_t>(w_) * h_ * 4, 0);
+    make_current();
+    info_ = std::string("OSMesa: ") + reinterpret_cast<const char*>(glGetString(GL_RENDERER)) + ", GL " +
+            reinterpret_cast<const char*>(glGetString(GL_VERSION));
+    GLint max_samples = 1;
+    glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
+    samples_ = std::min(samples_, std::max(1, static_cast<int>(max_samples)));
+    info_ += ", " + std::to_string(samples_) + "x MSAA";
+    make_meshes();
+    make_targets();
+    for (int flags : {0, int(kLabel), int(kEmissive), int(kFade)}) program(flags);  // compile up front: errors show here
+    if (GLenum e = glGetError(); e != GL_NO_ERROR)
+      throw std::runtime_error("OpenGL error " + std::to_string(e) + " at start-up");
+  }
+
+  ~OsMesaRenderer() override {
+    if (!ctx_) return;
+    if (OSMesaMakeCurrent(ctx_, fb_.data(), GL_UNSIGNED_BYTE, w_, h_)) {
+      for (auto& [text, label] : labels_) glDeleteTextures(1, &label.tex);
+      for (auto& [flags, prog] : programs_) glDeleteProgram(prog.id);
+      glDeleteRenderbuffers(2, msaa_rb_);
+      glDeleteFramebuffers(1, &msaa_fbo_);
+      glDeleteBuffers(1, &vbo_);
+      glDeleteBuffers(1, &grid_vbo_);
+      glDeleteBuffers(1, &shadow_vbo_);
+      glDeleteVertexArrays(1, &vao_);
+      glDeleteVertexArrays(1, &grid_vao_);
+      glDeleteVertexArrays(1, &shadow_vao_);
+    }
+    OSMesaDestroyContext(ctx_);
+  }
+
+  bool available() const override { return true; }
+  std::string info() const override { return info_; }
+
+  Image render(const sim::SceneView& scene, const std::string& camera) override {
+    make_current();
+    const detail::Camera cam = detail::make_camera(scene, camera, w_, h_, detail::scene_region_width(opts));
+    build_items(scene, cam);
+    scene_pass(scene, cam);
+    return read_back();
+  }
+
+ private:
+  struct Label {
+    GLuint tex = 0;
+    double aspect = 1;  // width / height of the bitmap
+  };
+  struct Program {
+    GLuint id = 0;
+    GLint model = -1, nmat = -1, view_proj = -1, color = -1, mark = -1, key = -1, fill = -1, label = -1;
+  };
+
+  void make_current() {
+    if (!OSMesaMakeCurrent(ctx_, fb_.data(), GL_UNSIGNED_BYTE, w_, h_))
+      throw std::runtime_error("OSMesaMakeCurrent failed");
+  }
+
+  static GLuint compile(GLenum type, const std::string& src) {
+    const GLuint s = glCreateShader(type);
+    const char* p = src.c_str();
+    glShaderSource(s, 1, &p, nullptr);
+    glCompileShader(s);
+    GLint ok = 0;
+    glGetShaderiv(s, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+      char log[2048] = {};
+      glGetShaderInfoLog(s, sizeof log, nullptr, log);
+      glDeleteShader(s);
+      throw std::runtime_error(std::string("shader does not compile: ") + log);
+    }
+    return s;
+  }
+
+  static GLuint link(const std::string& vs, const std::string& fs) {
+    const GLuint v = compile(GL_VERTEX_SHADER, vs), f = compile(GL_FRAGMENT_SHADER, fs), p = glCreateProgram();
+    glAttachShader(p, v);
+    glAttachShader(p, f);
+    glLinkProgram(p);
+    glDeleteShader(v);
+    glDeleteShader(f);
+    GLint ok = 0;
+    glGetProgramiv(p, GL_LINK_STATUS, &ok);
+    if (!ok) {
+      char log[2048] = {};
+      glGetProgramInfoLog(p, sizeof log, nullptr, log);
+      glDeleteProgram(p);
+      throw std::runtime_error(std::string("shader program does not link: ") + log);
+    }
+    return p;
+  }
+
+  // the scene program with these features (compiled on first use)
+  const Program& program(int flags) {
+    auto it = programs_.find(flags);
+    if (it != programs_.end()) return it->second;
+    const std::string defs = std::string("#version 330\n#define LABEL ") + ((flags & kLabel) ? "1" : "0") +
+                             "\n#define EMISSIVE " + ((flags & kEmissive) ? "1" : "0") + "\n#define FADE " +
+                             ((flags & kFade) ? "1" : "0") + "\n";
+    Program p;
+    p.id = link(defs + kSceneVs, defs + kSceneFs);
+    auto loc = [&](const char* n) { return glGetUniformLocation(p.id, n); };
+    p.model = loc("u_model"), p.nmat = loc("u_nmat"), p.view_proj = loc("u_view_proj"), p.color = loc("u_color");
+    p.mark = loc("u_mark"), p.key = loc("u_key_dir"), p.fill = loc("u_fill_dir"), p.label = loc("u_label");
+    return programs_.emplace(flags, p).first->second;
+  }
+
+  static void vertex_layout() {
+    for (GLuint i = 0; i < 3; ++i) {
+      glEnableVertexAttribArray(i);
+      glVertexAttribPointer(i, 3, GL_FLOAT, GL_FALSE, sizeof(Vtx), reinterpret_cast<void*>(i * 3 * sizeof(float)));
+    }
+  }
+
+  void make_meshes() {
+    std::vector<Vtx> v;
+    auto add = [&](MeshId id, void (*make)(std::vector<Vtx>&)) {
+      const size_t first = v.size();
+      make(v);
+      meshes_[static_cast<int>(id)] = {static_cast<GLint>(first), static_cast<GLsizei>(v.size() - first)};
+    };
+    add(MeshId::cube, make_cube);
+    add(MeshId::cylinder, make_cylinder);
+    add(MeshId::sphere, make_sphere);
+    add(MeshId::quad, make_quad);
+    add(MeshId::cylinder_lo, make_cylinder_lo);
+    add(MeshId::sphere_lo, make_sphere_lo);
+    add(MeshId::disc, make_disc);
+    glGenVertexArrays(1, &vao_);
+    glBindVertexArray(vao_);
+    glGenBuffers(1, &vbo_);
+    glBindBuffer(GL_ARRAY_BUFFER, vbo_);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vtx)), v.data(), GL_STATIC_DRAW);
+    vertex_layout();
+    // buffers of their own for the grid lines (filled when the grid changes) and the shadows
+    // (every frame)
+    glGenVertexArrays(1, &grid_vao_);
+    glBindVertexArray(grid_vao_);
+    glGenBuffers(1, &grid_vbo_);
+    glBindBuffer(GL_ARRAY_BUFFER, grid_vbo_);
+    vertex_layout();
+    glGenVertexArrays(1, &shadow_vao_);
+    glBindVertexArray(shadow_vao_);
+    glGenBuffers(1, &shadow_vbo_);
+    glBindBuffer(GL_ARRAY_BUFFER, shadow_vbo_);
+    vertex_layout();
+    glBindVertexArray(vao_);
+  }
+
+  void make_targets() {
+    // the multisampled colour + depth/stencil target (with 1 sample the OSMesa buffer is used)
+    if (samples_ <= 1) return;
+    glGenFramebuffers(1, &msaa_fbo_);
+    glBindFramebuffer(GL_FRAMEBUFFER, msaa_fbo_);
+    glGenRenderbuffers(2, msaa_rb_);
+    glBindRenderbuffer(GL_RENDERBUFFER, msaa_rb_[0]);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples_, GL_RGBA8, w_, h_);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, msaa_rb_[0]);
+    glBindRenderbuffer(GL_RENDERBUFFER, msaa_rb_[1]);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples_, GL_DEPTH24_STENCIL8, w_, h_);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER, msaa_rb_[1]);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+      throw std::runtime_error("the multisampled framebuffer is incomplete");
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
+
+  // the texture of a label string (rasterised once), or tex = 0 when there is no font
+  const Label& label(const std::string& text) {
+    auto it = labels_.find(text);
+    if (it != labels_.end()) return it->second;
+    if (labels_.size() > 512) {  // bounded: drop all and start over
+      for (auto& [t, l] : labels_) glDeleteTextures(1, &l.tex);
+      labels_.clear();
+    }
+    Label l;
+    const detail::AlphaBitmap bm = detail::rasterize_text(text, Font::sans_bold, 48, 4);
+    if (bm.w > 0) {
+      glGenTextures(1, &l.tex);
+      glBindTexture(GL_TEXTURE_2D, l.tex);
+      glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_R8, bm.w, bm.h, 0, GL_RED, GL_UNSIGNED_BYTE, bm.a.data());
+      glGenerateMipmap(GL_TEXTURE_2D);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+      l.aspect = static_cast<double>(bm.w) / bm.h;
+    }
+    return labels_.emplace(text, l).first->second;
+  }
+
+  // a label decal on the body's upward face, reading left to right from the IOPort side
+  void add_label(const sim::VisualBody& b, const Mat4& rot, size_t order, double depth) {
+    const Label& l = label(b.label);
+    if (!l.tex) return;
+    // the local axis pointing most upward gives the face; of the other two, the one closest to
+    // the hold's x axis runs along the text
+    int up_axis = 2;
+    double best = -2, sign = 1;
+    for (int a = 0; a < 3; ++a)
+      for (double s : {1.0, -1.0})
+        if (column(rot, a).z * s > best) best = column(rot, a).z * s, up_axis = a, sign = s;
+    const int a1 = (up_axis + 1) % 3, a2 = (up_axis + 2) % 3;
+    const int along = std::abs(column(rot, a1).x) >= std::abs(column(rot, a2).x) ? a1 : a2;
+    const int across = along == a1 ? a2 : a1;
+    const Vec3 n = column(rot, up_axis) * sign;
+    Vec3 right = column(rot, along);
+    if (right.x < 0) right = right * -1.0;
+    const Vec3 up = detail::cross(right, n);  // toward the back wall for an upright body
+    const double face_w = 2 * b.half[along], face_d = 2 * b.half[across];
+    const double th = std::min(face_d * 0.42, face_w * 0.86 / l.aspect), tw = th * l.aspect;
+    const Vec3 c = Vec3{b.pos[0], b.pos[1], b.pos[2]} + n * (b.half[up_axis] + 0.0008);
+    DrawItem it;
+    it.mesh = MeshId::quad;
+    it.model = basis(right * (tw * 0.5), up * (th * 0.5), n, c);
+    it.color = luminance(b.color) > 0.55f ? sim::Rgba{0.08f, 0.08f, 0.08f, 0.95f} : sim::Rgba{0.97f, 0.97f, 0.93f, 0.97f};
+    it.features = kLabel;
+    it.casts = false;
+    it.texture = l.tex;
+    it.depth = depth;
+    it.order = order;
+    labels_items_.push_back(it);
+  }
+
+  void build_items(const sim::SceneView& scene, const detail::Camera& cam) {
+    opaque_.clear();
+    translucent_.clear();
+    labels_items_.clear();
+    auto depth_of = [&](const Vec3& p) { return cam.view_proj.transform4(p)[3]; };
+    size_t order = 0;
+    for (const sim::VisualBody& b : scene.bodies) {
+      ++order;
+      if (!finite_body(b)) continue;
+      const Vec3 pos{b.pos[0], b.pos[1], b.pos[2]};
+      const Mat4 rot = detail::rotation(b.quat);
+      DrawItem it;
+      it.mesh = b.shape == sim::Shape::box ? MeshId::cube : b.shape == sim::Shape::cylinder ? MeshId::cylinder : MeshId::sphere;
+      it.model = detail::translation(pos) * rot * detail::scaling({b.half[0], b.half[1], b.half[2]});
+      it.color = b.color;
+      it.floor = b.role == "floor";
+      it.features = b.emissive ? kEmissive : 0;
+      it.mark = it.mesh != MeshId::cylinder ? 0.0f : b.role == "wheel" ? 1.0f : 0.35f;
+      it.casts = !floor_marking(b) && !b.emissive && b.color.a > 0.5f;
+      it.receives = floor_marking(b);
+      it.depth = depth_of(pos);
+      it.order = order;
+      (b.color.a < 0.999f ? translucent_ : opaque_).push_back(it);
+      // a glow around emissive lamps: a disc facing the eye, fading outward
+      if (b.emissive && b.shape != sim::Shape::cylinder) {
+        DrawItem halo = it;
+        const double r = 2.6 * std::max({b.half[0], b.half[1], b.half[2]});
+        const Vec3 n = detail::normalize(cam.eye - pos);
+        const Vec3 x = detail::normalize(detail::cross(std::abs(n.z) < 0.95 ? Vec3{0, 0, 1} : Vec3{0, 1, 0}, n));
+        const Vec3 y = detail::cross(n, x);
+        halo.mesh = MeshId::disc;
+        halo.model = basis(x * r, y * r, n, pos + n * 0.01);
+        halo.features = kFade;
+        halo.color.a = 0.55f * b.color.a;
+        halo.casts = false;
+        translucent_.push_back(halo);
+      }
+      if (!b.label.empty()) add_label(b, rot, order, it.depth);
+    }
+    // beams: a thin emissive rod with a dot where it ends
+    for (const sim::Beam& bm : scene.beams) {
+      ++order;
+      const Vec3 from{bm.from[0], bm.from[1], bm.from[2]}, to{bm.to[0], bm.to[1], bm.to[2]};
+      const Vec3 d = to - from;
+      const double len = detail::length(d);
+      if (!(len > 1e-6) || !std::isfinite(len)) continue;
+      const Vec3 z = d * (1.0 / len);
+      const Vec3 x = detail::normalize(detail::cross(std::abs(z.z) < 0.9 ? Vec3{0, 0, 1} : Vec3{1, 0, 0}, z));
+      const Vec3 y = detail::cross(z, x);
+      const double r = 0.004;
+      DrawItem rod;
+      rod.mesh = MeshId::cylinder_lo;
+      rod.model = basis(x * r, y * r, z * (len * 0.5), (from + to) * 0.5);
+      rod.color = bm.color;
+      rod.features = kEmissive;
+      rod.casts = false;
+      rod.depth = depth_of((from + to) * 0.5);
+      rod.order = order;
+      DrawItem dot = rod;
+      dot.mesh = MeshId::sphere_lo;
+      dot.model = detail::translation(to) * detail::scaling({0.012, 0.012, 0.012});
+      dot.depth = depth_of(to);
+      for (DrawItem* p : {&rod, &dot}) (bm.color.a < 0.999f ? translucent_ : opaque_).push_back(*p);
+    }
+    // opaque near to far with the floor last; translucent far to near. Scene order breaks ties:
+    // the same scene always draws the same way.
+    std::stable_sort(opaque_.begin(), opaque_.end(), [](const DrawItem& a, const DrawItem& b) {
+      if (a.floor != b.floor) return b.floor;
+      return a.depth != b.depth ? a.depth < b.depth : a.order < b.order;
+    });
+    std::stable_sort(translucent_.begin(), translucent_.end(), [](const DrawItem& a, const DrawItem& b) {
+      return a.depth != b.depth ? a.depth > b.depth : a.order < b.order;
+    });
+  }
+
+  static Vec3 key_dir() { return detail::normalize({-0.45, -0.55, 1.0}); }  // from the back left, above
+  static Vec3 fill_dir() { return detail::normalize({0.35, 0.8, 0.45}); }   // from the IOPort side
+
+  // the grid lines of the scene's cells (rebuilt only when the grid changes); vertex count
+  GLsizei grid_lines(const sim::SceneView& scene) {
+    const int cols = scene.cols > 0 ? scene.cols : static_cast<int>(std::lround(scene.hold_w_m / scene.cell_m));
+    const int rows = scene.rows > 0 ? scene.rows : static_cast<int>(std::lround(scene.hold_h_m / scene.cell_m));
+    if (!(scene.cell_m > 0) || cols <= 0 || rows <= 0 || cols > 1000 || rows > 1000) return 0;
+    const std::array<double, 3> key{scene.cell_m, double(cols), double(rows)};
+    if (key != grid_key_) {
+      grid_key_ = key;
+      std::vector<Vtx> v;
+      const double w = cols * scene.cell_m, h = rows * scene.cell_m;
+      for (int i = 0; i <= cols; ++i) {
+        push(v, {i * scene.cell_m, 0, kGridZ}, {0, 0, 1}, 0, 0, 0);
+        push(v, {i * scene.cell_m, h, kGridZ}, {0, 0, 1}, 0, 0, 0);
+      }
+      for (int j = 0; j <= rows; ++j) {
+        push(v, {0, j * scene.cell_m, kGridZ}, {0, 0, 1}, 0, 0, 0);
+        push(v, {w, j * scene.cell_m, kGridZ}, {0, 0, 1}, 0, 0, 0);
+      }
+      glBindBuffer(GL_ARRAY_BUFFER, grid_vbo_);
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vtx)), v.data(), GL_STATIC_DRAW);
+      grid_count_ = static_cast<GLsizei>(v.size());
+    }
+    return grid_count_;
+  }
+
+  // the casters' shadows on the floor: per caster the convex hull of its stand-in points flattened
+  // along the key light (all shapes are convex), filled at full strength, with a fringe fading to
+  // nothing outside it whose width grows with the height of the point that cast it (a penumbra:
+  // sharp where a box meets the floor, soft under the top of a wall). Also the screen rectangle
+  // the shadows cover. false when nothing casts.
+  bool shadow_geometry(const Mat4& view_proj) {
+    const Vec3 k = key_dir();
+    const double sx = k.x / k.z, sy = k.y / k.z;
+    const double spread = 0.07;  // penumbra width per metre of height
+    std::vector<Vtx> v;
+    auto tri = [&](const P2& a, double wa, const P2& b, double wb, const P2& c, double wc) {
+      push(v, {a.x, a.y, kShadowPlane}, {0, 0, 1}, 0, 0, wa);
+      push(v, {b.x, b.y, kShadowPlane}, {0, 0, 1}, 0, 0, wb);
+      push(v, {c.x, c.y, kShadowPlane}, {0, 0, 1}, 0, 0, wc);
+    };
+    for (const DrawItem& it : opaque_) {
+      if (!it.casts) continue;
+      std::vector<P2> flat;
+      for (const Vec3& q0 : proxy_points(it.mesh)) {
+        const Vec3 q = it.model.transform_point(q0);
+        const double h = q.z - kShadowPlane;
+        flat.push_back({q.x - sx * h, q.y - sy * h, 0.004 + spread * std::max(h, 0.0)});
+      }
+      const std::vector<P2> hull = convex_hull(std::move(flat));
+      const size_t n = hull.size();
+      if (n < 3) continue;
+      for (size_t j = 1; j + 1 < n; ++j) tri(hull[0], 1, hull[j], 1, hull[j + 1], 1);
+      // outward normals of the edges (the hull runs counter-clockwise)
+      std::vector<P2> nrm(n);
+      for (size_t j = 0; j < n; ++j) {
+        const P2& a = hull[j];
+        const P2& b = hull[(j + 1) % n];
+        const double dx = b.x - a.x, dy = b.y - a.y, l = std::max(1e-12, std::hypot(dx, dy));
+        nrm[j] = {dy / l, -dx / l};
+      }
+      for (size_t j = 0; j < n; ++j) {
+        const P2& a = hull[j];
+        const P2& b = hull[(j + 1) % n];
+        const P2& e = nrm[j];
+        const P2 ao{a.x + e.x * a.w, a.y + e.y * a.w}, bo{b.x + e.x * b.w, b.y + e.y * b.w};
+        tri(a, 1, b, 1, bo, 0);
+        tri(a, 1, bo, 0, ao, 0);
+        // the round corner at b, from this edge's normal to the next one's, in 3 steps
+        const P2& f = nrm[(j + 1) % n];
+        const double a0 = std::atan2(e.y, e.x);
+        double da = std::atan2(f.y, f.x) - a0;
+        while (da < 0) da += 2 * std::numbers::pi;
+        for (int s = 0; s < 3; ++s) {
+          const double t0 = a0 + da * s / 3, t1 = a0 + da * (s + 1) / 3;
+          tri(b, 1, {b.x + std::cos(t0) * b.w, b.y + std::sin(t0) * b.w}, 0, {b.x + std::cos(t1) * b.w, b.y + std::sin(t1) * b.w}, 0);
+        }
+      }
+    }
+    if (v.empty()) return false;
+    // the covered screen rectangle, for the scissor of the darkening pass
+    double x0 = 1, y0 = 1, x1 = -1, y1 = -1;
+    bool behind = false;
+    for (const Vtx& q : v) {
+      const auto c = view_proj.transform4({q.p[0], q.p[1], q.p[2]});
+      if (c[3] <= 1e-6) {
+        behind = true;
+        break;
+      }
+      x0 = std::min(x0, c[0] / c[3]), x1 = std::max(x1, c[0] / c[3]);
+      y0 = std::min(y0, c[1] / c[3]), y1 = std::max(y1, c[1] / c[3]);
+    }
+    if (behind) x0 = y0 = -1, x1 = y1 = 1;
+    auto px = [](double ndc, int size) { return std::clamp(static_cast<int>(std::floor((ndc + 1) * 0.5 * size)), 0, size); };
+    shadow_box_ = {px(x0, w_) - 1, px(y0, h_) - 1, px(x1, w_) + 2, px(y1, h_) + 2};
+    shadow_count_ = static_cast<GLsizei>(v.size());
+    glBindBuffer(GL_ARRAY_BUFFER, shadow_vbo_);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vtx)), v.data(), GL_STREAM_DRAW);
+    return true;
+  }
+
+  void draw(const DrawItem& it, const Program& p) {
+    const auto m = to_float(it.model);
+    glUniformMatrix4fv(p.model, 1, GL_FALSE, m.data());
+    const auto n = normal_matrix(it.model);
+    glUniformMatrix3fv(p.nmat, 1, GL_FALSE, n.data());
+    const MeshRange& r = meshes_[static_cast<int>(it.mesh)];
+    glDrawArrays(GL_TRIANGLES, r.first, r.count);
+  }
+
+  void scene_pass(const sim::SceneView& scene, const detail::Camera& cam) {
+    glBindFramebuffer(GL_FRAMEBUFFER, samples_ > 1 ? msaa_fbo_ : 0);
+    glViewport(0, 0, w_, h_);
+    glClearColor(0.055f, 0.06f, 0.07f, 0.0f);
+    glClearStencil(0);
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LEQUAL);
+    glDepthMask(GL_TRUE);
+    glStencilMask(0xFF);
+    glDisable(GL_CULL_FACE);  // the display frame is a reflection: no winding assumptions
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT | GL_STENCIL_BUFFER_BIT);
+    glBindVertexArray(vao_);
+    const auto vp = to_float(cam.view_proj);
+    const Vec3 k = key_dir(), f = fill_dir();
+    int current = -1;
+    const Program* p = nullptr;
+    auto use = [&](int features) {
+      if (features == current) return;
+      // switch program and set what is common to the frame
+      current = features;
+      p = &program(current);
+      glUseProgram(p->id);
+      glUniformMatrix4fv(p->view_proj, 1, GL_FALSE, vp.data());
+      glUniform3f(p->key, float(k.x), float(k.y), float(k.z));
+      glUniform3f(p->fill, float(f.x), float(f.y), float(f.z));
+      glUniform1i(p->label, 0);
+    };
+    auto draw_all = [&](const std::vector<DrawItem>& items) {
+      for (const DrawItem& it : items) {
+        use(it.features);
+        glUniform4f(p->color, it.color.r, it.color.g, it.color.b, it.color.a);
+        glUniform1f(p->mark, it.mark);
+        if (it.texture) glBindTexture(GL_TEXTURE_2D, it.texture);
+        draw(it, *p);
+      }
+    };
+    // 1. opaque bodies; the stencil marks the pixels where the floor (2) or a floor marking (1)
+    //    shows: the grid goes on the first, shadows on both. Alpha is left 0 for the shadow pass.
+    glDisable(GL_BLEND);
+    glEnable(GL_STENCIL_TEST);
+    glStencilOp(GL_KEEP, GL_KEEP, GL_REPLACE);
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
+    for (const DrawItem& it : opaque_) {
+      use(it.features);
+      glStencilFunc(GL_ALWAYS, it.floor ? 2 : it.receives ? 1 : 0, 0xFF);
+      glUniform4f(p->color, it.color.r, it.color.g, it.color.b, it.color.a);
+      glUniform1f(p->mark, it.mark);
+      draw(it, *p);
+    }
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+    glDisable(GL_STENCIL_TEST);
+    // 2. label decals, pulled toward the eye
+    glEnable(GL_BLEND);
+    glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ZERO, GL_ONE);  // alpha untouched
+    glDepthMask(GL_FALSE);
+    glEnable(GL_POLYGON_OFFSET_FILL);
+    glPolygonOffset(-1.0f, -2.0f);
+    draw_all(labels_items_);
+    glDisable(GL_POLYGON_OFFSET_FILL);
+    // 3. grid lines where the floor shows (stencil 2; no depth test, so no fight with the floor):
+    //    dst *= 1 - 0.3 coverage
+    glBlendFunc(GL_ZERO, GL_ONE_MINUS_SRC_ALPHA);
+    glDisable(GL_DEPTH_TEST);
+    glEnable(GL_STENCIL_TEST);
+    glStencilOp(GL_KEEP, GL_KEEP, GL_KEEP);
+    if (const GLsizei n = grid_lines(scene); n > 0) {
+      glStencilFunc(GL_EQUAL, 2, 0xFF);
+      use(kEmissive);
+      glUniform4f(p->color, 0, 0, 0, 0.30f);
+      const auto id = to_float(Mat4{});
+      glUniformMatrix4fv(p->model, 1, GL_FALSE, id.data());
+      glEnable(GL_LINE_SMOOTH);
+      glLineWidth(static_cast<float>(std::max(1.0, h_ / 600.0)));
+      glBindVertexArray(grid_vao_);
+      glDrawArrays(GL_LINES, 0, n);
+      glBindVertexArray(vao_);
+      glDisable(GL_LINE_SMOOTH);
+    }
+    // 4. soft shadows: their strength is gathered in the alpha channel (max, where the stencil
+    //    marks the floor or a marking), then those pixels are darkened by it in one pass
+    if (opts.shadows && shadow_geometry(cam.view_proj)) {
+      glStencilFunc(GL_LEQUAL, 1, 0xFF);  // 1 <= stencil
+      glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_TRUE);
+      glBlendEquation(GL_MAX);
+      use(kFade);
+      glUniform4f(p->color, 0, 0, 0, float(kShadowDepth));
+      const auto id = to_float(Mat4{});
+      glUniformMatrix4fv(p->model, 1, GL_FALSE, id.data());
+      glBindVertexArray(shadow_vao_);
+      glDrawArrays(GL_TRIANGLES, 0, shadow_count_);
+      glBlendEquation(GL_FUNC_ADD);
+      // dst.rgb *= 1 - dst.a over the covered rectangle: a screen quad (identity view)
+      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
+      glBlendFunc(GL_ZERO, GL_ONE_MINUS_DST_ALPHA);
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(shadow_box_[0], shadow_box_[1], shadow_box_[2] - shadow_box_[0], shadow_box_[3] - shadow_box_[1]);
+      use(kEmissive);
+      glUniformMatrix4fv(p->view_proj, 1, GL_FALSE, id.data());
+      glUniform4f(p->color, 0, 0, 0, 1);
+      glBindVertexArray(vao_);
+      const MeshRange& q = meshes_[static_cast<int>(MeshId::quad)];
+      glDrawArrays(GL_TRIANGLES, q.first, q.count);
+      glUniformMatrix4fv(p->view_proj, 1, GL_FALSE, vp.data());
+      glDisable(GL_SCISSOR_TEST);
+      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+    }
+    glDisable(GL_STENCIL_TEST);
+    glEnable(GL_DEPTH_TEST);
+    // 5. translucent bodies, far to near
+    glBlendFuncSeparate(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA, GL_ONE, GL_ONE_MINUS_SRC_ALPHA);
+    draw_all(translucent_);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_BLEND);
+    // resolve the samples into the OSMesa buffer
+    if (samples_ > 1) {
+      glBindFramebuffer(GL_READ_FRAMEBUFFER, msaa_fbo_);
+      glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+      glBlitFramebuffer(0, 0, w_, h_, 0, 0, w_, h_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
+
+  Image read_back() {
+    glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    rgba_.resize(static_cast<size_t>(w_) * h_ * 4);
+    glReadPixels(0, 0, w_, h_, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+    // GL rows run bottom up: flip while dropping alpha
+    Image img(w_, h_);
+    for (int y = 0; y < h_; ++y) {
+      const std::uint8_t* src = &rgba_[static_cast<size_t>(h_ - 1 - y) * w_ * 4];
+      std::uint8_t* dst = &img.rgb[static_cast<size_t>(y) * w_ * 3];
+      for (int x = 0; x < w_; ++x) {
+        dst[3 * x] = src[4 * x];
+        dst[3 * x + 1] = src[4 * x + 1];
+        dst[3 * x + 2] = src[4 * x + 2];
+      }
+    }
+    return img;
+  }
+
+  int w_, h_, samples_;
+  OSMesaContext ctx_ = nullptr;
+  std::vector<std::uint8_t> fb_, rgba_;
+  std::string info_;
+  GLuint vao_ = 0, vbo_ = 0, grid_vao_ = 0, grid_vbo_ = 0, shadow_vao_ = 0, shadow_vbo_ = 0;
+  GLsizei shadow_count_ = 0;
+  std::array<int, 4> shadow_box_{0, 0, 0, 0};  // x0, y0, x1, y1 px (GL rows, bottom up)
+  GLuint msaa_fbo_ = 0, msaa_rb_[2] = {0, 0};
+  GLsizei grid_count_ = 0;
+  std::array<double, 3> grid_key_{0, 0, 0};
+  MeshRange meshes_[kMeshes];
+  std::map<int, Program> programs_;
+  std::map<std::string, Label> labels_;
+  std::vector<DrawItem> opaque_, translucent_, labels_items_;
+};
+
+}  // namespace
+
+std::unique_ptr<Renderer::Impl> detail::make_osmesa(const RenderOptions& opts, std::string* why) {
+  try {
+    auto r = std::make_unique<OsMesaRenderer>(opts);
+    r->init();
+    return r;
+  } catch (const std::exception& e) {
+    if (why) *why = e.what();
+    return nullptr;
+  }
+}
+
+}  // namespace cargotwin::render

@@ -1,0 +1,89 @@
+// Renderer: option checks, backend choice (OSMesa or null), the HUD pass, plan_transform.
+#include "render/renderer.hpp"
+
+#include <stdexcept>
+
+#include "render/detail/backend.hpp"
+#include "render/detail/camera.hpp"
+
+namespace cargotwin::render {
+namespace {
+
+// the backend that draws nothing: a black image of the requested size
+struct NullRenderer final : Renderer::Impl {
+  Image render(const sim::SceneView&, const std::string&) override { return Image(opts.width, opts.height); }
+  bool available() const override { return false; }
+  std::string info() const override { return "null renderer (no OpenGL)"; }
+};
+
+void check_options(const RenderOptions& o) {
+  if (o.width < 16 || o.height < 16 || o.width > 8192 || o.height > 8192)
+    throw std::invalid_argument("render size " + std::to_string(o.width) + "x" + std::to_string(o.height) +
+                                " is out of range: width and height must be 16..8192");
+  if (!detail::known_camera(o.camera))
+    throw std::invalid_argument("unknown camera '" + o.camera + "': use overview, top or follow");
+  if (o.samples != 1 && o.samples != 2 && o.samples != 4)
+    throw std::invalid_argument("samples = " + std::to_string(o.samples) + ": use 1 (no anti-aliasing), 2 or 4");
+  if (o.backend != "auto" && o.backend != "osmesa" && o.backend != "null")
+    throw std::invalid_argument("unknown render backend '" + o.backend + "': use auto, osmesa or null");
+}
+
+}  // namespace
+
+Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Renderer::~Renderer() = default;
+
+// bad options are the caller's mistake (thrown); a missing or broken OpenGL is the machine's
+// (the null backend, with the reason in why_not(), unless OSMesa was asked for by name)
+std::unique_ptr<Renderer> Renderer::create(const RenderOptions& opts) {
+  check_options(opts);
+  std::string why;
+  std::unique_ptr<Impl> impl;
+  if (opts.backend != "null") impl = detail::make_osmesa(opts, &why);
+  if (!impl && opts.backend == "osmesa") throw std::invalid_argument("the OSMesa renderer cannot start: " + why);
+  if (!impl) {
+    impl = std::make_unique<NullRenderer>();
+    impl->why_not = opts.backend == "null" ? "null backend requested" : why;
+  }
+  impl->opts = opts;
+  return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
+}
+
+std::unique_ptr<Renderer> Renderer::create_null(const RenderOptions& opts) {
+  RenderOptions o = opts;
+  o.backend = "null";
+  return create(o);
+}
+
+Image Renderer::render(const sim::SceneView& scene) { return render(scene, impl_->opts.camera); }
+
+Image Renderer::render(const sim::SceneView& scene, const std::string& camera) {
+  if (!detail::known_camera(camera))
+    throw std::invalid_argument("unknown camera '" + camera + "': use overview, top or follow");
+  // the backend draws the scene; the HUD goes on top on the CPU (not on the null backend's blank)
+  Image img = impl_->render(scene, camera);
+  if (impl_->available() && impl_->opts.hud) draw_hud(img, scene.hud);
+  return img;
+}
+
+bool Renderer::available() const { return impl_->available(); }
+std::string Renderer::info() const { return impl_->info(); }
+std::string Renderer::why_not() const { return impl_->why_not; }
+const RenderOptions& Renderer::options() const { return impl_->opts; }
+
+int detail::scene_region_width(const RenderOptions& o) {
+  return o.hud ? o.width - hud_sidebar_width(o.width, o.height) : o.width;
+}
+
+PlanTransform plan_transform(const sim::SceneView& scene, const RenderOptions& opts) {
+  return detail::top_plan(scene, opts.width, opts.height, detail::scene_region_width(opts));
+}
+
+#if !CARGOTWIN_WITH_RENDER
+std::unique_ptr<Renderer::Impl> detail::make_osmesa(const RenderOptions&, std::string* why) {
+  if (why) *why = "built without OpenGL (CARGOTWIN_WITH_RENDER=OFF)";
+  return nullptr;
+}
+#endif
+
+}  // namespace cargotwin::render

@@ -1,0 +1,79 @@
+#pragma once
+// Off-screen rendering of a sim::SceneView into an RGB image.
+//
+// Backends: OSMesa (software OpenGL, Mesa llvmpipe; built when CARGOTWIN_WITH_RENDER is ON) and a
+// null backend (a blank image, available() == false) used when OpenGL is not built in, when the
+// OSMesa context cannot be made, or on request (backend = "null").
+//
+// Frames: the scene's hold frame (x right, y down, z up, metres) is shown as the plan reads: row 0
+// at the back (top of the top view), column 0 on the left; pictures are never mirrored.
+// Cameras: "overview" (3/4 perspective from the IOPort side, the whole hold), "top" (orthographic
+// plan, the whole hold; pixel mapping given by plan_transform), "follow" (behind and above the
+// robot, from SceneView::robot_x/robot_y/robot_yaw_rad).
+// Roles the renderer looks at (VisualBody::role): "floor" (gets the cell grid, drawn from
+// SceneView::cell_m/cols/rows, and shadows), "floor", "wall", "led", "sonar" (frame the cameras:
+// moving bodies never move the view), "home", "ioport" and any body whose top is below 1 cm (floor
+// markings: they receive shadows, cast none), "wheel" (stripes and spokes, so its turning shows).
+// HOME is drawn only if the scene has a "home" marking (a thin box, label "HOME"). A label is
+// written on the body's most upward face, reading left to right seen from the IOPort side.
+// Emissive bodies are unlit and get a glow; beams are thin emissive rods with a dot at the end.
+// Determinism: the same SceneView and options give the same bytes (tested) with the same Mesa;
+// llvmpipe's output does not depend on LP_NUM_THREADS (checked with 0..8 threads).
+// Threads: a Renderer may be used from one thread at a time; separate Renderers are independent.
+#include <memory>
+#include <string>
+
+#include "render/image.hpp"
+#include "sim/scene.hpp"
+
+namespace cargotwin::render {
+
+struct RenderOptions {
+  int width = 1280, height = 720;   // px
+  std::string camera = "overview";  // overview | top | follow
+  bool hud = true;                  // the HUD sidebar (time, load, slots, LED, sonar, task, messages)
+  // multisample anti-aliasing: 1 (off), 2 or 4. Smooth edges cost 3-4x the frame time in
+  // llvmpipe (2 and 4 cost the same): worth it for stills and short clips, not for long videos.
+  int samples = 1;
+  bool shadows = true;              // soft cast shadows of the bodies on the floor
+  std::string backend = "auto";     // auto (OSMesa when built and working, else null) | osmesa | null
+};
+
+class Renderer {
+ public:
+  struct Impl;  // a backend
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // the OSMesa backend, or the null backend when OSMesa is not built in or fails to start
+  // (why_not() says why). Throws std::invalid_argument for bad options (unknown camera or backend,
+  // size outside 16..8192, samples not 1/2/4), or backend "osmesa" when it cannot start.
+  static std::unique_ptr<Renderer> create(const RenderOptions& opts = {});
+  static std::unique_ptr<Renderer> create_null(const RenderOptions& opts = {});
+
+  // RGB8, width * height * 3, top row first. The null backend returns a black image.
+  Image render(const sim::SceneView& scene);
+  // the same with another camera than the options' (throws std::invalid_argument if unknown)
+  Image render(const sim::SceneView& scene, const std::string& camera);
+
+  bool available() const;      // false for the null backend
+  std::string info() const;    // e.g. "OSMesa: llvmpipe (LLVM 15.0.6, 256 bits), GL 4.5 ..."
+  std::string why_not() const; // why the null backend was chosen ("" otherwise)
+  const RenderOptions& options() const;
+
+ private:
+  explicit Renderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// where hold-frame points land in a "top" camera image made with these options (the HUD sidebar,
+// when on, narrows the area the plan is fitted into)
+PlanTransform plan_transform(const sim::SceneView& scene, const RenderOptions& opts);
+
+// the HUD drawn into an image already rendered (used by the OSMesa backend; usable on any image)
+void draw_hud(Image& img, const sim::Hud& hud);
+// the part of the image width the HUD sidebar covers (the scene is fitted into the rest), px
+int hud_sidebar_width(int width, int height);
+
+}  // namespace cargotwin::render

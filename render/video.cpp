@@ -1,0 +1,206 @@
+// VideoWriter: ffmpeg as a child process fed raw frames through a pipe.
+#include "render/video.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <vector>
+
+extern char** environ;
+
+namespace cargotwin::render {
+namespace {
+
+// spawn argv[0] with stdin from in_fd (or /dev/null when < 0), stdout to /dev/null and stderr
+// to err_path (or /dev/null when empty); 0 or an errno value
+int spawn(const std::vector<std::string>& args, int in_fd, const std::string& err_path, pid_t* pid) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  if (in_fd >= 0) posix_spawn_file_actions_adddup2(&fa, in_fd, 0);
+  else posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, err_path.empty() ? "/dev/null" : err_path.c_str(),
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  const int rc = posix_spawnp(pid, argv[0], &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  return rc;
+}
+
+int wait_for(pid_t pid) {
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+// the last few lines of ffmpeg's log, for error messages
+std::string log_tail(const std::string& path) {
+  std::ifstream in(path);
+  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  if (s.size() > 600) s = "..." + s.substr(s.size() - 600);
+  return s;
+}
+
+// write all bytes to a pipe without letting a closed reader raise SIGPIPE in this process
+bool write_all(int fd, const std::uint8_t* data, size_t n) {
+  sigset_t pipe_set, old;
+  sigemptyset(&pipe_set);
+  sigaddset(&pipe_set, SIGPIPE);
+  pthread_sigmask(SIG_BLOCK, &pipe_set, &old);
+  sigset_t pending;
+  sigpending(&pending);
+  const bool was_pending = sigismember(&pending, SIGPIPE) == 1;
+  bool ok = true;
+  while (n > 0) {
+    const ssize_t w = ::write(fd, data, n);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      ok = false;
+      break;
+    }
+    data += w;
+    n -= static_cast<size_t>(w);
+  }
+  // swallow the SIGPIPE this write caused (not one that was already waiting)
+  if (!ok && errno == EPIPE && !was_pending) {
+    const timespec zero{0, 0};
+    sigtimedwait(&pipe_set, nullptr, &zero);
+  }
+  pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  return ok;
+}
+
+}  // namespace
+
+VideoWriter::~VideoWriter() {
+  if (is_open()) close();
+}
+
+bool VideoWriter::fail(const std::string& why) {
+  error_ = why;
+  return false;
+}
+
+int VideoWriter::wait_child() {
+  const int st = pid_ > 0 ? wait_for(pid_) : -1;
+  pid_ = -1;
+  return st;
+}
+
+bool VideoWriter::ffmpeg_available(const std::string& ffmpeg) {
+  pid_t pid = -1;
+  if (spawn({ffmpeg, "-hide_banner", "-version"}, -1, "", &pid) != 0) return false;
+  return wait_for(pid) == 0;
+}
+
+bool VideoWriter::open(const std::string& path, int width, int height, const VideoOptions& opts) {
+  if (is_open()) abort();
+  error_.clear();
+  frames_ = 0;
+  if (width <= 0 || height <= 0) return fail("video size " + std::to_string(width) + "x" + std::to_string(height) + " must be positive");
+  if (opts.fps <= 0) return fail("video fps = " + std::to_string(opts.fps) + " must be > 0");
+  path_ = path;
+  width_ = width;
+  height_ = height;
+  const std::filesystem::path p(path);
+  tmp_ = (p.parent_path() / ("." + p.filename().string() + ".part.mp4")).string();
+  log_ = path + ".log";
+
+  // raw rgb24 frames in on stdin at the given rate, H.264 yuv420p MP4 out, no audio; +faststart
+  // puts the index first so the file plays while it is still being copied
+  std::vector<std::string> args = {opts.ffmpeg, "-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo",
+                                   "-pix_fmt", "rgb24", "-s", std::to_string(width) + "x" + std::to_string(height),
+                                   "-framerate", std::to_string(opts.fps), "-i", "pipe:0", "-an"};
+  // yuv420p needs even sizes: pad odd ones by a pixel
+  if (width % 2 || height % 2) args.insert(args.end(), {"-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"});
+  args.insert(args.end(), {"-c:v", "libx264", "-preset", opts.preset, "-crf", std::to_string(opts.crf), "-pix_fmt",
+                           "yuv420p", "-r", std::to_string(opts.fps), "-movflags", "+faststart", "-f", "mp4", tmp_});
+
+  // the pipe's ends close on exec, so the child holds only its stdin copy and ffmpeg sees EOF
+  // as soon as close() shuts the write end
+  int fds[2];
+  if (pipe2(fds, O_CLOEXEC) != 0) return fail(std::string("cannot make a pipe for ffmpeg: ") + std::strerror(errno));
+  const int rc = spawn(args, fds[0], log_, &pid_);
+  ::close(fds[0]);
+  if (rc != 0) {
+    ::close(fds[1]);
+    pid_ = -1;
+    std::remove(log_.c_str());
+    if (rc == ENOENT)
+      return fail("cannot start '" + opts.ffmpeg + "': not found in PATH (install it: apt-get install ffmpeg)");
+    return fail("cannot start '" + opts.ffmpeg + "': " + std::strerror(rc));
+  }
+  fd_ = fds[1];
+  return true;
+}
+
+bool VideoWriter::write(const Image& frame) {
+  if (!is_open()) return fail("write on a video that is not open");
+  if (frame.width != width_ || frame.height != height_)
+    return fail("frame " + std::to_string(frame.width) + "x" + std::to_string(frame.height) + " does not match the video's " +
+                std::to_string(width_) + "x" + std::to_string(height_));
+  if (!write_all(fd_, frame.rgb.data(), frame.rgb.size())) {
+    // ffmpeg has gone: collect its exit and its last words, then clean up
+    const std::string why = std::strerror(errno);
+    ::close(fd_);
+    fd_ = -1;
+    const int status = wait_child();
+    const std::string tail = log_tail(log_);
+    abort();
+    return fail("ffmpeg stopped taking frames (" + why + ", exit status " + std::to_string(status) + ")" +
+                (tail.empty() ? "" : ": " + tail));
+  }
+  ++frames_;
+  return true;
+}
+
+// EOF to ffmpeg, wait for it, and only on a clean exit move the file into place
+bool VideoWriter::close() {
+  if (!is_open()) return fail("close on a video that is not open");
+  ::close(fd_);
+  fd_ = -1;
+  const int status = wait_child();
+  std::error_code ec;
+  if (status != 0) {
+    const std::string tail = log_tail(log_);
+    std::filesystem::remove(tmp_, ec);
+    std::filesystem::remove(log_, ec);
+    return fail("ffmpeg failed (exit status " + std::to_string(status) + ") writing '" + path_ + "'" +
+                (tail.empty() ? "" : ": " + tail));
+  }
+  std::filesystem::rename(tmp_, path_, ec);
+  if (ec) {
+    std::filesystem::remove(tmp_, ec);
+    return fail("cannot move the finished video to '" + path_ + "': " + ec.message());
+  }
+  std::filesystem::remove(log_, ec);
+  return true;
+}
+
+// closing the pipe alone would make ffmpeg finish the file: stop it, then remove what it wrote
+void VideoWriter::abort() {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+  if (pid_ > 0) {
+    kill(pid_, SIGTERM);
+    wait_child();
+  }
+  std::error_code ec;
+  if (!tmp_.empty()) std::filesystem::remove(tmp_, ec);
+  if (!log_.empty()) std::filesystem::remove(log_, ec);
+}
+
+}  // namespace cargotwin::render

@@ -1,0 +1,58 @@
+#pragma once
+// H.264 MP4 video through the `ffmpeg` program: raw rgb24 frames go down a pipe to a child
+// process (posix_spawn), which encodes yuv420p at a fixed frame rate.
+//
+// The file appears at its final path only when close() succeeds: ffmpeg writes to a hidden
+// temporary name beside it (".<name>.part.mp4"), renamed on a clean exit. ffmpeg missing, a
+// crashed encoder or a frame of the wrong size are reported through error() (never a crash; a
+// dead pipe does not raise SIGPIPE in the caller). ffmpeg's own messages go to "<path>.log"
+// while it runs; their last lines end up in error(), and the log is removed when it is over.
+#include <string>
+#include <sys/types.h>
+
+#include "render/image.hpp"
+
+namespace cargotwin::render {
+
+struct VideoOptions {
+  int fps = 30;                    // frames per second of the output, > 0
+  int crf = 20;                    // x264 quality (0 lossless .. 51 worst)
+  std::string preset = "veryfast"; // x264 speed/size trade-off
+  std::string ffmpeg = "ffmpeg";   // the program: a name looked up in PATH, or a path
+};
+
+class VideoWriter {
+ public:
+  VideoWriter() = default;
+  ~VideoWriter();  // an open writer is closed (finished) here; errors are then dropped
+  VideoWriter(const VideoWriter&) = delete;
+  VideoWriter& operator=(const VideoWriter&) = delete;
+
+  // start ffmpeg for width x height frames (odd sizes are padded to even); false + error() on
+  // failure, e.g. "cannot start 'ffmpeg': not found in PATH (install it: apt-get install ffmpeg)"
+  bool open(const std::string& path, int width, int height, const VideoOptions& opts = {});
+  // one frame; it must be width x height. false + error() when ffmpeg has gone or the size is wrong
+  bool write(const Image& frame);
+  // finish the stream, wait for ffmpeg and move the file into place; false + error() on failure
+  bool close();
+  // stop without producing a file (the temporary file is removed)
+  void abort();
+
+  bool is_open() const { return pid_ > 0; }
+  int frames() const { return frames_; }
+  const std::string& error() const { return error_; }
+  // whether the program can be started at all (runs `ffmpeg -version`)
+  static bool ffmpeg_available(const std::string& ffmpeg = "ffmpeg");
+
+ private:
+  bool fail(const std::string& why);
+  int wait_child();  // exit status, or -1
+
+  std::string path_, tmp_, log_;
+  int width_ = 0, height_ = 0, frames_ = 0;
+  int fd_ = -1;      // the pipe's write end
+  pid_t pid_ = -1;
+  std::string error_;
+};
+
+}  // namespace cargotwin::render

@@ -1,0 +1,146 @@
+// Tests of render/video.cpp: an mp4 through the ffmpeg program (checked with ffprobe when
+// present), odd frame sizes, and clean failures (ffmpeg missing, wrong frame size).
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "render/renderer.hpp"
+#include "render/video.hpp"
+#include "test_scene.hpp"
+
+using namespace cargotwin;
+using namespace cargotwin::render;
+
+namespace {
+
+std::string tmp_dir() {
+  const std::string d = std::string(CARGOTWIN_BINARY_DIR) + "/render-test-tmp";
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+// stdout of a shell command (for ffprobe)
+std::string run(const std::string& cmd) {
+  std::string out;
+  if (FILE* p = popen(cmd.c_str(), "r")) {
+    std::array<char, 256> buf{};
+    while (fgets(buf.data(), buf.size(), p)) out += buf.data();
+    pclose(p);
+  }
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  return out;
+}
+
+Image frame(int w, int h, int i) {
+  Image img(w, h, {20, 20, 30});
+  fill_rect(img, (i * 7) % (w - 20), h / 3, 20, 20, {240, 180, 40});
+  return img;
+}
+
+}  // namespace
+
+TEST_CASE("the video writer makes a playable H.264 mp4", "[video]") {
+  if (!VideoWriter::ffmpeg_available()) {
+    WARN("ffmpeg not found: video test skipped (apt-get install ffmpeg)");
+    return;
+  }
+  const std::string path = tmp_dir() + "/clip.mp4";
+  std::filesystem::remove(path);
+  // frames from the renderer when it works, else drawn by hand
+  RenderOptions o;
+  o.width = 320;
+  o.height = 240;
+  auto r = Renderer::create(o);
+  VideoWriter v;
+  REQUIRE(v.open(path, 320, 240, {.fps = 10}));
+  CHECK(v.is_open());
+  for (int i = 0; i < 12; ++i) {
+    test::SceneParams p;
+    p.robot_col = 0.1 * i;
+    p.wheel_angle = 0.3 * i;
+    const Image img = r->available() ? r->render(test::tf25_scene(p)) : frame(320, 240, i);
+    REQUIRE(v.write(img));
+  }
+  // nothing at the final path until close succeeds
+  CHECK_FALSE(std::filesystem::exists(path));
+  REQUIRE(v.close());
+  INFO(v.error());
+  CHECK(v.frames() == 12);
+  REQUIRE(std::filesystem::exists(path));
+  CHECK_FALSE(std::filesystem::exists(path + ".log"));
+  CHECK_FALSE(std::filesystem::exists(tmp_dir() + "/.clip.mp4.part.mp4"));
+  // an ISO media file: "ftyp" at byte 4
+  std::ifstream in(path, std::ios::binary);
+  std::vector<char> head(12);
+  in.read(head.data(), 12);
+  CHECK(std::string(head.data() + 4, 4) == "ftyp");
+  if (run("command -v ffprobe").empty()) {
+    WARN("ffprobe not found: only the file's magic was checked");
+    return;
+  }
+  const std::string info = run("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
+                               "stream=codec_name,width,height,pix_fmt,nb_read_frames -of csv=p=0 '" + path + "'");
+  CHECK(info == "h264,320,240,yuv420p,12");
+}
+
+TEST_CASE("odd frame sizes are padded to even ones", "[video]") {
+  if (!VideoWriter::ffmpeg_available()) {
+    WARN("ffmpeg not found: video test skipped");
+    return;
+  }
+  const std::string path = tmp_dir() + "/odd.mp4";
+  VideoWriter v;
+  REQUIRE(v.open(path, 101, 75));
+  for (int i = 0; i < 3; ++i) REQUIRE(v.write(frame(101, 75, i)));
+  REQUIRE(v.close());
+  if (!run("command -v ffprobe").empty())
+    CHECK(run("ffprobe -v error -show_entries stream=width,height -of csv=p=0 '" + path + "'") == "102,76");
+}
+
+TEST_CASE("video failures are reported, not crashed on", "[video]") {
+  const std::string path = tmp_dir() + "/never.mp4";
+  std::filesystem::remove(path);
+  SECTION("ffmpeg missing") {
+    VideoWriter v;
+    CHECK_FALSE(v.open(path, 64, 64, {.ffmpeg = "/nonexistent/ffmpeg"}));
+    CHECK_THAT(v.error(), Catch::Contains("cannot start '/nonexistent/ffmpeg'"));
+    CHECK_THAT(v.error(), Catch::Contains("apt-get install ffmpeg"));
+    CHECK_FALSE(v.is_open());
+    CHECK_FALSE(v.write(Image(64, 64)));
+    CHECK_FALSE(VideoWriter::ffmpeg_available("/nonexistent/ffmpeg"));
+  }
+  SECTION("a frame of the wrong size") {
+    if (!VideoWriter::ffmpeg_available()) return;
+    VideoWriter v;
+    REQUIRE(v.open(path, 64, 64));
+    CHECK_FALSE(v.write(Image(32, 32)));
+    CHECK_THAT(v.error(), Catch::Contains("does not match"));
+    v.abort();
+    CHECK_FALSE(v.is_open());
+  }
+  SECTION("ffmpeg refusing its arguments") {
+    if (!VideoWriter::ffmpeg_available()) return;
+    VideoWriter v;
+    REQUIRE(v.open(path, 64, 64, {.preset = "no-such-preset"}));
+    bool ok = true;
+    for (int i = 0; i < 50 && ok; ++i) ok = v.write(Image(64, 64));  // may see the broken pipe
+    if (ok) ok = v.close();
+    CHECK_FALSE(ok);
+    CHECK_THAT(v.error(), Catch::Contains("ffmpeg"));
+  }
+  CHECK_FALSE(std::filesystem::exists(path));
+  CHECK_FALSE(std::filesystem::exists(path + ".log"));
+  CHECK(VideoWriter().close() == false);
+  CHECK(VideoWriter::ffmpeg_available("/nonexistent/ffmpeg") == false);
+  CHECK(VideoWriter().error().empty());
+  CHECK(VideoWriter().frames() == 0);
+  VideoWriter bad;
+  CHECK_FALSE(bad.open(path, 0, 10));
+  CHECK_THAT(bad.error(), Catch::Contains("must be positive"));
+  CHECK_FALSE(bad.open(path, 10, 10, {.fps = 0}));
+  CHECK_THAT(bad.error(), Catch::Contains("fps"));
+}
