@@ -187,6 +187,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     gripper_detail_.clear();
     gripper_t0_ = t;
   } else if (cmd.gripper == sim::GripperCommand::release && clamp_ && gripper_state_ == sim::GripperState::holding) {
+    world_->free_axis(*clamp_, 0, -2.0, 2.0);
     world_->set_servo(*clamp_, 0, reach, p.gripper_speed_m_s, p.gripper_max_force_n);
     gripper_state_ = sim::GripperState::releasing;
     gripper_t0_ = t;
@@ -200,8 +201,9 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
   if (gripper_state_ == sim::GripperState::taking) {
     (void)y;
     if (std::abs(x) < 0.008) {
+      // on board: the clamp closes (the axis is held where it is, rigidly)
       gripper_state_ = sim::GripperState::holding;
-      world_->set_servo(*clamp_, 0, 0.0, p.gripper_speed_m_s, p.gripper_hold_force_n);
+      world_->lock_axis(*clamp_, 0, x);
     } else if (t - gripper_t0_ > limit_s) {
       world_->remove_joint(*clamp_);
       clamp_.reset();

@@ -54,7 +54,6 @@ struct RobotParams {
   double gripper_reach_m = 0.5;        // from the deck centre to the cell in front (one cell)
   double gripper_speed_m_s = 0.25;
   double gripper_max_force_n = 250;   // 2.5x what 500 kg needs on the rollers, far below the braked wheels' grip
-  double gripper_hold_force_n = 4000;
 };
 
 }  // namespace cargotwin::robot

@@ -218,6 +218,11 @@ void World::lock_axis(JointId j, int axis, double value) {
   c->setLimit(axis, value, value);
 }
 
+void World::free_axis(JointId j, int axis, double lo, double hi) {
+  auto* c = static_cast<btGeneric6DofSpring2Constraint*>(impl_->get(j).joint.get());
+  c->setLimit(axis, lo, hi);
+}
+
 double World::servo_position(JointId j, int axis) const {
   auto* c = static_cast<btGeneric6DofSpring2Constraint*>(impl_->get(j).joint.get());
   c->calculateTransforms();

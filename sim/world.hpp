@@ -95,6 +95,7 @@ class World {
   JointId add_servo_clamp(BodyId a, BodyId b, const Vec3& frame_a, double yaw_a, const Vec3& frame_b, double yaw_b);
   void set_servo(JointId j, int axis, double target, double speed, double max_force);
   void lock_axis(JointId j, int axis, double value);  // a linear axis held at value (no motor)
+  void free_axis(JointId j, int axis, double lo, double hi);  // a linear axis free within [lo, hi]
   double servo_position(JointId j, int axis) const;  // current relative offset along that axis
   void remove_joint(JointId j);
   bool valid(JointId j) const;
