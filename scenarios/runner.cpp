@@ -288,7 +288,7 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       if (changes_hold(m.id)) hold_changes.push_back(m);
     });
 
-  // invariants (SPEC.md §5), checked at every controller tick
+  // invariants (SPEC.md §5), checked at every physics step
   std::map<std::string, int> violation_count;
   auto violate = [&](double t, const std::string& what) {
     if (++violation_count[what.substr(0, what.find(':'))] <= 3) rec.violations.push_back({tr6(t), what});
@@ -407,10 +407,6 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       ctl->step(view, cmd, bus);
       bus.deliver();
       rec.samples.push_back(sample(t));
-      if (!check_invariants(t)) {
-        end_reason = "failed";
-        break;
-      }
       // hold-changing messages: hand the scene to the snapshot hook
       if (opt.on_hold_change && !hold_changes.empty()) {
         const auto scene = hw.scene(hud());
@@ -461,6 +457,11 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
         end_reason = "wall_limit";
         break;
       }
+    }
+    // the invariants hold at every physics step
+    if (!check_invariants(t)) {
+      end_reason = "failed";
+      break;
     }
     if (t + 1e-9 >= next_trace) {
       next_trace += trace_dt;
