@@ -30,3 +30,11 @@ foreach(f ${catalog_files})
   string(REGEX REPLACE "\\.json$" "" rel ${rel})
   add_test(NAME catalog/${rel} COMMAND cargotwin run ${f} --out ${PROJECT_BINARY_DIR}/catalog-out/${rel} --quiet)
 endforeach()
+
+# a controller compiled separately (C, a shared library), loaded by the twin through the C entry point
+add_library(test_plugin_controller MODULE sim/plugin_controller.c)
+target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(test_plugin_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+if(TARGET test_scenarios)
+  add_dependencies(test_scenarios cargotwin test_plugin_controller)
+endif()

@@ -1,0 +1,176 @@
+// The runner and the cargotwin command, end to end: determinism, every expectation form failing
+// with exit 1 and a detail, invalid input with exit 2 and nothing written, a batch with a killed
+// run, and a controller loaded from a shared library.
+#include <sys/wait.h>
+
+#include <catch2/catch.hpp>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "scenarios/runner.hpp"
+#include "scenarios/scenario.hpp"
+
+namespace fs = std::filesystem;
+using namespace cargotwin::scenarios;
+
+namespace {
+
+const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// runs the command, returns its exit status; stderr goes to err_file
+int sh(const std::string& cmd) {
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+// one load into SLOT1, short; `expect` is spliced in
+std::string one_load(const std::string& name, const std::string& expect) {
+  return R"({ "name": ")" + name + R"(", "duration_s": 120, "layout": "tf25",
+    "products": [ { "productId": 5, "name": "p5", "weight": 50 } ],
+    "timeline": [ { "id": "r1", "at": 1.0, "do": "request_load", "pid": 5 },
+                  { "id": "d1", "at": 2.0, "do": "deliver_container", "pid": 5 } ],
+    "expect": [ )" + expect + " ] }";
+}
+
+fs::path write(const fs::path& dir, const std::string& file, const std::string& text) {
+  const fs::path p = dir / file;
+  std::ofstream(p) << text;
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("same scenario and seed give byte-identical events and the same state hash", "[runner][physics]") {
+  const auto sc = load_scenario_file(std::string(CARGOTWIN_SOURCE_DIR) + "/scenarios/catalog/sonar-fault-while-carrying.json");
+  const auto a = run_scenario(sc);
+  const auto b = run_scenario(sc);
+  REQUIRE(a.passed);
+  CHECK(events_jsonl(a.record) == events_jsonl(b.record));
+  CHECK(a.state_hash == b.state_hash);
+  CHECK(trace_csv(sc, a.record) == trace_csv(sc, b.record));
+  RunOptions other;
+  other.seed = sc.seed + 1;
+  const auto c = run_scenario(sc, other);
+  CHECK(c.state_hash != a.state_hash);  // the seed reaches the sensor noise, hence the motion
+}
+
+TEST_CASE("the command: a passing run exits 0 and writes every output", "[runner][cli][physics]") {
+  const auto dir = scratch("pass");
+  const auto f = write(dir, "s.json", one_load("pass", R"({ "request": "r1", "outcome": "loaded", "slot": "SLOT1" })"));
+  REQUIRE(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 0);
+  for (const char* o : {"report.json", "events.jsonl", "trace.csv", "junit.xml"}) CHECK(fs::exists(dir / "out" / o));
+  const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
+  for (const char* k : {"scenario", "file", "seed", "passed", "end_reason", "sim_time_s", "wall_time_s", "steps", "expectations",
+                        "requests", "final", "invariant_violations", "state_hash", "manifest"})
+    CHECK(rep.contains(k));
+  CHECK(rep["manifest"]["scenario_sha256"].get<std::string>().size() == 64);
+  CHECK(rep["requests"][0]["outcome"] == "loaded");
+  CHECK(rep["final"]["robot"]["cell"] == nlohmann::json::array({0, 0}));
+  // events.jsonl: one object a line with every field, and the qak form
+  std::istringstream ev(slurp(dir / "out" / "events.jsonl"));
+  std::string line;
+  std::getline(ev, line);
+  const auto first = nlohmann::json::parse(line);
+  CHECK(first["qak"] == "msg(load_product,request,client,cargoservice,product(5),1)");
+  CHECK(slurp(dir / "out" / "trace.csv").rfind("t,x_m,y_m,yaw_deg,v_mps,omega_dps,wheel_left_rad_s,wheel_right_rad_s,carrying,sonar_cm,led\n", 0) == 0);
+}
+
+TEST_CASE("every expectation form can fail: exit 1 and a detail saying what was seen", "[runner][cli][physics]") {
+  struct Case {
+    const char* name;
+    const char* expect;
+    const char* detail_fragment;
+  };
+  const Case cases[] = {
+      {"bad-slot", R"({ "request": "r1", "outcome": "loaded", "slot": "SLOT2" })", "SLOT1"},
+      {"bad-outcome", R"({ "request": "r1", "outcome": "rejected" })", "loaded"},
+      {"too-late", R"({ "request": "r1", "outcome": "loaded", "by_s": 5 })", "t="},
+      {"bad-count", R"({ "message": "movedProduct", "count": 2 })", "1"},
+      {"bad-payload", R"({ "message": "slot_changed", "payload": "SLOT3,occupied" })", "saw"},
+      {"bad-window", R"({ "message": "movedProduct", "after": "d1", "within_s": 5 })", "movedProduct"},
+      {"never-halts", R"({ "robot_halts": { "after": "moverobot", "within_s": 0.5, "until": "moverobotdone" } })", "moved"},
+      {"bad-final", R"({ "final": { "slots": { "SLOT1": 6 }, "load_kg": 60, "robot_cell": [1, 1] } })", "50"},
+  };
+  for (const auto& c : cases) {
+    DYNAMIC_SECTION(c.name) {
+      const auto dir = scratch(std::string("fail-") + c.name);
+      const auto f = write(dir, "s.json", one_load(c.name, c.expect));
+      CHECK(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 1);
+      const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
+      REQUIRE(rep["expectations"].size() == 1);
+      CHECK_FALSE(rep["expectations"][0]["passed"].get<bool>());
+      const std::string detail = rep["expectations"][0]["detail"];
+      INFO(detail);
+      CHECK(detail.find(c.detail_fragment) != std::string::npos);
+      CHECK(rep["passed"] == false);
+      CHECK(slurp(dir / "out" / "junit.xml").find("<failure") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("invalid input: exit 2, the file and the JSON pointer named, nothing written", "[runner][cli]") {
+  const auto dir = scratch("invalid");
+  const auto f = write(dir, "bad.json", R"({ "name": "bad", "duration_s": 10, "timeline": [ { "at": "soon", "do": "request_load", "pid": 1 } ] })");
+  const auto err = dir / "stderr.txt";
+  CHECK(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string() + " 2> " + err.string()) == 2);
+  const std::string msg = slurp(err);
+  CHECK(msg.find("bad.json") != std::string::npos);
+  CHECK(msg.find("/timeline/0/at") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "out"));
+  CHECK(sh(bin + " validate " + f.string() + " 2> " + err.string()) == 2);
+  CHECK(sh(bin + " validate " + std::string(CARGOTWIN_SOURCE_DIR) + "/scenarios/catalog > " + err.string()) == 0);
+}
+
+TEST_CASE("batch: runs in parallel, a killed run is a failed case, the batch goes on", "[runner][cli][physics]") {
+  const auto dir = scratch("batch");
+  write(dir, "a.json", one_load("a", R"({ "request": "r1", "outcome": "loaded" })"));
+  write(dir, "b.json", one_load("b", R"({ "request": "r1", "outcome": "rejected" })"));
+  // a long one that the wall-clock limit kills
+  write(dir, "c.json", R"({ "name": "c", "duration_s": 100000, "stop_when_idle": false, "layout": "tf25", "products": [], "timeline": [], "expect": [] })");
+  const auto out = dir / "out";
+  CHECK(sh(bin + " batch " + dir.string() + " -j2 --timeout 2 --out " + out.string() + " --junit " + (dir / "merged.xml").string() +
+           " 2> /dev/null > /dev/null") == 1);
+  const auto sum = nlohmann::json::parse(slurp(out / "summary.json"));
+  CHECK(sum["total"] == 3);
+  CHECK(sum["passed"] == 1);
+  CHECK(sum["failed"] == 2);
+  bool killed = false;
+  for (const auto& r : sum["runs"])
+    if (r["name"] == "c") killed = r.value("problem", "").find("wall-clock") != std::string::npos;
+  CHECK(killed);
+  const std::string junit = slurp(dir / "merged.xml");
+  CHECK(junit == slurp(out / "junit.xml"));
+  CHECK(junit.find("testsuite name=\"a\"") != std::string::npos);
+  CHECK(junit.find("wall-clock limit") != std::string::npos);
+}
+
+TEST_CASE("a controller built separately runs in the twin through the C entry point", "[runner][plugin][physics]") {
+  const auto dir = scratch("plugin");
+  const auto f = write(dir, "s.json", R"({ "name": "plugin", "duration_s": 5, "stop_when_idle": false, "layout": "tf25",
+    "products": [], "timeline": [ { "id": "r1", "at": 0.5, "do": "request_load", "pid": 1 } ],
+    "expect": [ { "message": "loadRefused", "payload": "plugin_says_no", "count": 1 } ] })");
+  const std::string lib = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_plugin_controller.so";
+  REQUIRE(fs::exists(lib));
+  CHECK(sh(bin + " run " + f.string() + " --quiet --controller " + lib + " --out " + (dir / "out").string()) == 0);
+  // the plugin's wheel commands moved the robot through the physics: it left HOME's centre forward (down)
+  const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
+  CHECK(rep["final"]["robot"]["y_m"].get<double>() > 0.25 + 0.3);
+  CHECK(sh(bin + " run " + f.string() + " --quiet --controller /nonexistent.so --out " + (dir / "out2").string() + " 2>/dev/null") == 2);
+}
