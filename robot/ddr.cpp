@@ -22,9 +22,9 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
   c.parts.push_back({sim::ShapePart::box, {p.deck_half_m, p.deck_half_m, 0.5 * p.deck_thickness_m},
                      {0, 0, p.chassis_top_m + 0.5 * p.deck_thickness_m}});
   c.parts.push_back({sim::ShapePart::sphere, {p.caster_radius_m, p.caster_radius_m, p.caster_radius_m},
-                     {p.caster_offset_m, 0, p.caster_radius_m + p.caster_lift_m}});
+                     {p.caster_offset_m, 0, p.caster_radius_m + p.caster_lift_m}, p.caster_friction});
   c.parts.push_back({sim::ShapePart::sphere, {p.caster_radius_m, p.caster_radius_m, p.caster_radius_m},
-                     {-p.caster_offset_m, 0, p.caster_radius_m + p.caster_lift_m}});
+                     {-p.caster_offset_m, 0, p.caster_radius_m + p.caster_lift_m}, p.caster_friction});
   c.mass = p.chassis_mass_kg;
   // solid cylinder about its own centre, shifted to the body origin on the floor (parallel axes)
   const double r2 = p.chassis_radius_m * p.chassis_radius_m;
@@ -34,7 +34,7 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
   c.inertia = sim::Vec3{ixx, ixx, 0.5 * p.chassis_mass_kg * r2};
   c.pos = {x, y, 0.0};
   c.yaw = yaw;
-  c.friction = p.deck_friction;  // deck and casters: rollers
+  c.friction = p.deck_friction;  // the deck: rollers (the casters have their own friction)
   chassis_ = world.add_body(c);
 
   // wheels, hinged to the chassis about the body's y axis

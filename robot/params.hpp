@@ -28,6 +28,7 @@ struct RobotParams {
   // casters: frictionless ball transfer units front and back
   double caster_radius_m = 0.025;
   double caster_offset_m = 0.15;      // along x, front and back
+  double caster_friction = 0.02;      // ball transfer units: a little rolling resistance
   double caster_lift_m = 0.003;       // casters ride just above the floor: the drive wheels carry the
                                       // weight (traction) and the casters only catch a pitch
   // motors: torque limit at stall, falling linearly to zero at no-load speed (motoring quadrant);

@@ -31,6 +31,20 @@ struct FilteredClosestRay : btCollisionWorld::ClosestRayResultCallback {
   std::vector<const btCollisionObject*> ignore;
 };
 
+// per-part friction: a body whose parts differ (a roller deck and ball casters on one chassis)
+// carries a table of frictions by child index; Bullet asks here when a contact point is made
+bool part_friction(btManifoldPoint& cp, const btCollisionObjectWrapper* w0, int, int i0, const btCollisionObjectWrapper* w1, int,
+                   int i1) {
+  auto mu = [](const btCollisionObjectWrapper* w, int idx) {
+    const auto* table = static_cast<const std::vector<double>*>(w->getCollisionObject()->getUserPointer());
+    if (table && idx >= 0 && static_cast<std::size_t>(idx) < table->size() && (*table)[static_cast<std::size_t>(idx)] >= 0)
+      return (*table)[static_cast<std::size_t>(idx)];
+    return w->getCollisionObject()->getFriction();
+  };
+  cp.m_combinedFriction = mu(w0, i0) * mu(w1, i1);
+  return true;
+}
+
 }  // namespace
 
 struct World::Impl {
@@ -47,6 +61,7 @@ struct World::Impl {
     std::uint32_t generation = 0;
     std::string name;
     double mass = 0;
+    std::unique_ptr<std::vector<double>> part_friction;  // by child index, when parts differ
   };
   struct JointSlot {
     std::unique_ptr<btTypedConstraint> joint;
@@ -84,6 +99,8 @@ struct World::Impl {
 World::World(const WorldConfig& cfg) : impl_(std::make_unique<Impl>()), dt_(1.0 / cfg.physics_hz) {
   auto& w = impl_->world;
   w.setGravity(btVector3(0, 0, -cfg.gravity));
+  w.setForceUpdateAllAabbs(false);  // only moving bodies' AABBs are recomputed each step
+  gContactAddedCallback = &part_friction;
   auto& si = w.getSolverInfo();
   si.m_numIterations = cfg.solver_iterations;
   si.m_splitImpulse = 1;
@@ -143,9 +160,19 @@ BodyId World::add_body(const BodyDef& def) {
   info.m_linearDamping = def.linear_damping;
   info.m_angularDamping = def.angular_damping;
   slot.body = std::make_unique<btRigidBody>(info);
-  slot.body->setActivationState(DISABLE_DEACTIVATION);
+  // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message); static ones
+  // keep their AABBs, which need no update (see setForceUpdateAllAabbs below)
+  if (def.mass > 0) slot.body->setActivationState(DISABLE_DEACTIVATION);
   // friction anchors: a sticking contact keeps its anchor point, so a held wheel or a resting box
   // does not creep under a steady sideways load (velocity-only friction lets it drift)
+  bool own = false;
+  for (const auto& p : def.parts) own = own || p.friction >= 0;
+  if (own && shape == compound.get()) {
+    slot.part_friction = std::make_unique<std::vector<double>>();
+    for (const auto& p : def.parts) slot.part_friction->push_back(p.friction);
+    slot.body->setUserPointer(slot.part_friction.get());
+    slot.body->setCollisionFlags(slot.body->getCollisionFlags() | btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
+  }
   if (def.mass > 0 && def.friction_anchor)
     slot.body->setCollisionFlags(slot.body->getCollisionFlags() | btCollisionObject::CF_HAS_FRICTION_ANCHOR);
   slot.shapes.push_back(std::move(compound));

@@ -41,6 +41,7 @@ struct ShapePart {
   enum Kind { box, cylinder_z, cylinder_y, sphere } kind = box;
   Vec3 half{0.5, 0.5, 0.5};   // box half extents; cylinder {r, r, half length}; sphere {r, r, r}
   Vec3 offset{0, 0, 0};       // in the body frame (right-handed, z up)
+  double friction = -1;       // this part's own friction coefficient; < 0: the body's
 };
 
 struct BodyDef {
