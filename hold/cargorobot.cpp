@@ -37,6 +37,7 @@ const char* to_string(RobotPhase p) {
 
 CargoRobot::CargoRobot(const LayoutDef& layout, CargoRobotConfig cfg) : layout_(layout), cfg_(std::move(cfg)) {
   if (cfg_.home_retries < 0) throw std::invalid_argument("cargorobot: home_retries must be >= 0");
+  if (cfg_.carry_retries < 0) throw std::invalid_argument("cargorobot: carry_retries must be >= 0");
   if (cfg_.retry_pause_s < 0.0) throw std::invalid_argument("cargorobot: retry_pause_s must be >= 0 s");
 }
 
@@ -51,7 +52,10 @@ std::string CargoRobot::task() const {
     case RobotPhase::idle: return suspended_ ? "stopped: idle" : "idle";
     case RobotPhase::to_ioport: s = "to IOPort for " + slot_; break;
     case RobotPhase::taking: s = "taking container at IOPort for " + slot_; break;
-    case RobotPhase::carrying: s = "carrying to " + slot_; break;
+    case RobotPhase::carrying:
+      s = "carrying to " + slot_;
+      if (waiting_retry_) s += " (way blocked, retrying)";
+      break;
     case RobotPhase::at_slot: s = "releasing into " + slot_; break;
     case RobotPhase::returning:
       s = homing_after_failure_ ? "returning HOME after " + reason_ : "returning HOME from " + slot_;
@@ -90,6 +94,11 @@ void CargoRobot::on_message(const sim::Message& m, sim::Bus& bus) {
       bus.reply("moveProductFailed", name_, m.from, sim::make_term("fail", {"unknown_slot"}));
       return;
     }
+    // a container from a failed job is still on board: no room for another one
+    if (carrying_) {
+      bus.reply("moveProductFailed", name_, m.from, sim::make_term("fail", {"robot_loaded"}));
+      return;
+    }
     // a new job: the whole pipeline, from the first step
     client_ = m.from;
     slot_ = slot;
@@ -98,6 +107,7 @@ void CargoRobot::on_message(const sim::Message& m, sim::Bus& bus) {
     home_blocked_ = false;
     waiting_retry_ = false;
     retries_left_ = cfg_.home_retries;
+    carry_retries_left_ = cfg_.carry_retries;
     interrupted_ = false;
     step_ = 0;
     plan_ = {
@@ -196,6 +206,13 @@ void CargoRobot::fail(sim::Bus& bus) {
     }
     if (s.kind == Kind::move) home_blocked_ = true;
     return complete(bus);
+  }
+  // the way to the slot with the container on board: a few more tries before giving up
+  if (s.kind == Kind::move && s.phase == RobotPhase::carrying && carrying_ && carry_retries_left_ > 0) {
+    --carry_retries_left_;
+    waiting_retry_ = true;
+    retry_at_ = bus.now() + cfg_.retry_pause_s;
+    return;
   }
   // a real failure before the container is in its slot: HOME anyway, then report
   reason_ = reason_for(s);

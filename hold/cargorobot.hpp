@@ -45,12 +45,19 @@
 //   path_blocked_to_slot_carrying, turn_failed_at_slot_carrying, release_failed_carrying.
 // "_carrying": the container is still on the robot. It is not dropped: the robot brings it HOME on
 // board (carrying() stays true) and the runner can see where it is from the reason.
+// A failed move while carrying (the way to the slot blocked, a drive fault) is not given up at once:
+// with the container on board, going HOME helps nobody, so up to carry_retries more attempts are
+// made, each after retry_pause_s (a crate moved out of the aisle, a motor that recovers). Only then
+// the job fails as above. (A failed move to the IOPort fails at once: nothing is on board.)
+// A move_product while a container from a failed job is still on board cannot take another one: it
+// is answered moveProductFailed: fail(robot_loaded) at once, without moving (someone must unload
+// the robot first).
 // The way HOME blocked (a failed moverobot to HOME): up to home_retries more attempts, each after
 // retry_pause_s; then it replies anyway without the final turn. If the container was already
 // released into the slot, the reply is movedProduct (the slot really holds it) and home_blocked() is
 // true; otherwise it is moveProductFailed with the reason above.
 // A move_product while busy is answered moveProductFailed: fail(busy); one for a slot the layout does
-// not have, or has without a pose, fail(unknown_slot).
+// not have, or has without a pose, fail(unknown_slot); one while loaded, fail(robot_loaded).
 #include <optional>
 #include <string>
 #include <vector>
@@ -67,12 +74,13 @@ struct CargoRobotConfig {
   std::string basicrobot = "basicrobot";
   std::string gripper = "gripper";
   int home_retries = 3;        // extra attempts after a failed moverobot to HOME
+  int carry_retries = 3;       // extra attempts after a failed moverobot with a container on board
   double retry_pause_s = 2.0;  // wait before each of them
 };
 
 class CargoRobot : public sim::Actor {
  public:
-  // throws std::invalid_argument when home_retries < 0 or retry_pause_s < 0
+  // throws std::invalid_argument when home_retries < 0, carry_retries < 0 or retry_pause_s < 0
   explicit CargoRobot(const LayoutDef& layout, CargoRobotConfig cfg = {});
 
   const std::string& name() const override { return name_; }
@@ -118,6 +126,7 @@ class CargoRobot : public sim::Actor {
   std::string reason_;
   bool carrying_ = false;
   int retries_left_ = 0;
+  int carry_retries_left_ = 0;
   bool waiting_retry_ = false;
   double retry_at_ = 0.0;         // s
   bool home_blocked_ = false;

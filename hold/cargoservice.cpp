@@ -122,6 +122,7 @@ void CargoService::on_message(const sim::Message& m, sim::Bus& bus) {
     maybe_move(bus);
   } else if (m.id == "container_absence") {
     present_ = false;
+    left_pid_.reset();  // the port is empty: whatever comes next is new
   } else if (m.id == "sonar_error") {
     if (stopped_) return;  // already stopped: one stop per fault
     const std::string cause = sim::first_arg(m.payload);
@@ -212,6 +213,8 @@ void CargoService::maybe_move(sim::Bus& bus) {
   if (!current_ || stopped_ || !present_) return;
   RequestState& r = requests_[*current_];
   if (r.waiting != "waiting_container") return;
+  // the container at the port was left there for another product: not this request's
+  if (left_pid_ && *left_pid_ != r.pid) return;
   r.waiting = "moving";
   bus.request("move_product", name_, cfg_.cargorobot, sim::make_term("product", {r.slot}));
 }
@@ -247,6 +250,10 @@ void CargoService::reject(RequestState& r, const std::string& reason, sim::Bus& 
 
 void CargoService::finish(sim::Bus& bus) {
   RequestState& r = requests_[*current_];
+  // a container still at the port after a request that did not take it is that request's
+  const bool taken = r.outcome == "loaded" || r.reason.ends_with("_carrying");
+  if (present_ && !taken && r.pid > 0) left_pid_ = r.pid;
+  else if (r.outcome == "loaded") left_pid_.reset();
   r.t_done = bus.now();
   r.waiting.clear();
   current_.reset();

@@ -29,6 +29,13 @@
 // While stopped (between sonar_error and problem_solved) nothing new starts: no look-up of a queued
 // request and no move_product. A look-up already running may still be answered and decided.
 //
+// A container left at the port by a request that did not take it (rejected, or failed before the
+// robot took it: path_blocked_to_ioport, turn_failed_at_ioport, robot_loaded, ...) is taken to be
+// that request's product. The sonar cannot tell containers apart, so a later request for another
+// PID does not carry it away under its own name (its weight would be booked wrongly): it waits
+// (waiting_container) until the port has been seen empty (container_absence) and a container comes
+// again. A later request for the same PID (a retry) uses it at once.
+//
 // "Name order" is natural order (digit runs compare as numbers: SLOT2 < SLOT10).
 // Look-up answers are matched by productId: an answer for another PID (a late one) is ignored; the
 // wrong product (productId 0), or an answer whose JSON does not parse, means unknown_product.
@@ -97,6 +104,8 @@ class CargoService : public sim::Actor {
   bool stopped() const { return stopped_; }
   bool sonar_ok() const { return sonar_ok_; }
   bool container_present() const { return present_; }
+  // the PID of a container left at the port by a request that ended without it, if any
+  std::optional<int> left_at_port() const { return left_pid_; }
   const CargoConfig& config() const { return cfg_; }
 
   // every request in arrival order, and the one in progress (nullptr if none)
@@ -122,6 +131,7 @@ class CargoService : public sim::Actor {
   bool led_on_ = false;
   bool sonar_ok_ = true;
   bool present_ = false;                 // a container is at the IOPort, as the sonar last said
+  std::optional<int> left_pid_;          // the PID whose container was left at the port (see above)
   std::vector<RequestState> requests_;
   std::deque<std::size_t> queue_;        // indices into requests_, arrival order
   std::optional<std::size_t> current_;   // index into requests_

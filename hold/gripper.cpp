@@ -5,6 +5,11 @@
 namespace cargotwin::hold {
 
 void Gripper::on_message(const sim::Message& m, sim::Bus& bus) {
+  if (m.type == sim::MsgType::event) {
+    if (m.id == "alarm") hold_ = true;
+    else if (m.id == "resume") hold_ = false;
+    return;
+  }
   if (m.to != name_ || m.type != sim::MsgType::request) return;
   const std::string arg = sim::first_arg(m.payload);
   const bool take = m.id == "take_container", release = m.id == "release_container";
@@ -27,6 +32,7 @@ void Gripper::on_message(const sim::Message& m, sim::Bus& bus) {
 void Gripper::tick(const sim::SensorView& v, sim::Commands& out, sim::Bus& bus) {
   last_ = v.gripper;
   out.gripper = sim::GripperCommand::none;
+  out.gripper_hold = hold_;
   if (op_ == Op::none) return;
   if (!commanded_) {
     out.gripper = op_ == Op::take ? sim::GripperCommand::take : sim::GripperCommand::release;

@@ -10,6 +10,9 @@
 //          reply containerreleased: ok(SLOT) | releasefailed: fail(CAUSE)
 //          CAUSE: no_container_in_reach, jammed_taking, jammed_releasing, nothing_to_release,
 //          already_holding, busy.
+//          event alarm(X) / resume(X): between them the clamp is held where it is (a take or release
+//          stroke in progress stops and goes on after the resume; the container stays clamped), as
+//          part of "the system interrupts every activity". The reply comes when the stroke is done.
 // The clamp does the physical work (hold/hold_world.hpp); this actor only commands and waits.
 #include <string>
 
@@ -33,6 +36,7 @@ class Gripper final : public sim::Actor {
   int ticks_ = 0;            // ticks since the command
   std::string requester_, arg_;
   sim::GripperState last_ = sim::GripperState::empty;
+  bool hold_ = false;        // between an alarm and the resume
 };
 
 }  // namespace cargotwin::hold

@@ -142,16 +142,20 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
   robot_->physics_step(cmd);
   gripper_step(cmd);
   world_->step();
-  // the robot must never touch a fixture (walls, blocks, bays, the port)
+  // the robot must never touch a fixture (walls, blocks, bays, the port), nor the crates a scenario
+  // put in the way; what was touched is remembered for the report
+  auto touched = [&](const std::string& what) {
+    last_contact_what_ = what;
+    ++fixture_contacts_;
+  };
   for (const auto& b : robot_->bodies())
     for (const auto& o : world_->contacts(b))
       for (const auto& f : fixtures_)
-        if (f.body == o && f.role != "floor") ++fixture_contacts_;
-  // and the crates a scenario put in the way
+        if (f.body == o && f.role != "floor") touched(f.role + (f.slot.empty() ? "" : "." + f.slot));
   for (const auto& b : robot_->bodies())
     for (const auto& o : world_->contacts(b))
       for (const auto& [cell, id] : blocks_)
-        if (id == o) ++fixture_contacts_;
+        if (id == o) touched("block." + std::to_string(cell.x) + "_" + std::to_string(cell.y));
 }
 
 void HoldWorld::gripper_step(const sim::Commands& cmd) {
@@ -198,6 +202,20 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
   if (!clamp_) return;
   const double x = world_->servo_position(*clamp_, 0), y = world_->servo_position(*clamp_, 1);
   const double limit_s = 2.0 * reach / p.gripper_speed_m_s + 3.0;
+  // held (an alarm): a stroke in progress stops where it is, the clamp keeps the container; on the
+  // release of the hold it goes on towards its end, and the time held does not count as jamming
+  const bool stroke = gripper_state_ == sim::GripperState::taking || gripper_state_ == sim::GripperState::releasing;
+  if (stroke && cmd.gripper_hold && !gripper_held_) {
+    gripper_held_ = true;
+    held_since_ = t;
+    world_->set_servo(*clamp_, 0, x, p.gripper_speed_m_s, p.gripper_max_force_n);
+  } else if (gripper_held_ && (!cmd.gripper_hold || !stroke)) {
+    gripper_held_ = false;
+    gripper_t0_ += t - held_since_;
+    if (stroke)
+      world_->set_servo(*clamp_, 0, gripper_state_ == sim::GripperState::taking ? 0.0 : reach, p.gripper_speed_m_s, p.gripper_max_force_n);
+  }
+  if (gripper_held_) return;
   if (gripper_state_ == sim::GripperState::taking) {
     (void)y;
     if (std::abs(x) < 0.008) {

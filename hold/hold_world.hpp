@@ -82,6 +82,8 @@ class HoldWorld {
   bool last_sonar_valid() const { return sonar_valid_; }
   // bodies that the robot must never touch (walls, blocks, slot bays) and how often it did
   int fixture_contacts() const { return fixture_contacts_; }
+  // what the latest such contact touched ("wall", "slot.SLOT1", "ioport", "block.0_2", ...)
+  const std::string& last_contact_what() const { return last_contact_what_; }
   bool robot_cell_free() const;
 
   sim::World& world() { return *world_; }
@@ -125,6 +127,8 @@ class HoldWorld {
   sim::GripperState gripper_state_ = sim::GripperState::empty;
   std::string gripper_detail_;
   double gripper_t0_ = 0;
+  bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
+  double held_since_ = 0;
   // sonar
   SonarFault sonar_fault_ = SonarFault::none;
   double sonar_sigma_fault_ = 0;
@@ -135,6 +139,7 @@ class HoldWorld {
   std::mt19937_64 rng_;
   std::normal_distribution<double> unit_{0.0, 1.0};
   int fixture_contacts_ = 0;
+  std::string last_contact_what_;
   sim::Vec3 sonar_pos_{0, 0, 0};
 };
 

@@ -61,6 +61,12 @@ std::string BasicRobot::map_text() const {
   return s;
 }
 
+void BasicRobot::begin_prim() {
+  prim_t0_ = t_;
+  prim_x0_ = x_;
+  prim_y0_ = y_;
+}
+
 void BasicRobot::halt() {
   prims_.clear();
   v_cmd_ = w_cmd_ = 0;
@@ -147,7 +153,7 @@ void BasicRobot::start_moverobot(GridCell target, const std::string& requester, 
       ++i;
     }
   }
-  prim_t0_ = t_;
+  begin_prim();
   cells_counted_ = 0;
   settle_ = 0;
   if (prims_.empty()) finish(true, "", bus);
@@ -157,9 +163,16 @@ void BasicRobot::on_message(const sim::Message& m, sim::Bus& bus) {
   if (m.type == sim::MsgType::event) {
     if (m.id == "alarm") {
       halted_ = true;
+      // the running command ends at once; the robot brakes under control (the drives ramp the
+      // speed down within their means, then the holding brake closes): slamming the holding brake
+      // at full speed locks the wheels and the chassis springs back
+      const double v = v_cmd_, w = w_cmd_;
       const bool running = mode_ != Mode::idle;
       if (running) finish(false, "alarm", bus);
       halt();
+      v_cmd_ = v;
+      w_cmd_ = w;
+      stopping_ = std::abs(v) > 1e-6 || std::abs(w) > 1e-6;
     }
     return;
   }
@@ -195,7 +208,7 @@ void BasicRobot::on_message(const sim::Message& m, sim::Bus& bus) {
       return;
     }
     prims_ = {{Prim::drive, 0, 0, 0, 0, ms / 1000.0, cfg_.v_max_m_s}};
-    prim_t0_ = t_;
+    begin_prim();
   } else if (m.id == "cmd") {
     const std::string mv = arg(0);
     if (mode_ != Mode::idle && mode_ != Mode::cmd) finish(false, "interrupted", bus);
@@ -204,7 +217,7 @@ void BasicRobot::on_message(const sim::Message& m, sim::Bus& bus) {
     halted_ = false;
     brake_ = false;
     prims_.clear();
-    prim_t0_ = t_;
+    begin_prim();
     settle_ = 0;
     const Dir d = dir();
     if (mv == "w") prims_ = {{Prim::drive, 0, 0, 0, 0, 1e9, cfg_.v_max_m_s}};
@@ -224,7 +237,7 @@ void BasicRobot::on_message(const sim::Message& m, sim::Bus& bus) {
       return;
     }
     prims_ = {{Prim::turn, 0, 0, dir_yaw(*d), 0, 0, 0}};
-    prim_t0_ = t_;
+    begin_prim();
     settle_ = 0;
   } else if (m.id == "getrobotstate") {
     const GridCell c = cell();
@@ -254,6 +267,8 @@ void BasicRobot::estimate(const sim::SensorView& v, double dt) {
   const double dl = v.enc_left_rad - enc_l_, dr = v.enc_right_rad - enc_r_;
   enc_l_ = v.enc_left_rad;
   enc_r_ = v.enc_right_rad;
+  w_l_ = dl / dt;
+  w_r_ = dr / dt;
   const double ds = 0.5 * (dl + dr) * cfg_.params.wheel_radius_m;
   const double dyaw = v.gyro_z_rad_s * dt;
   const double mid = yaw_ + 0.5 * dyaw;
@@ -287,6 +302,26 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
   const double cell = cfg_.map.cell_m;
   double v_des = 0, w_des = 0;
   bool primitive_done = false;
+
+  // a drive that does not follow its set point: brake now and end the command failed
+  auto lagging = [&](double sp, double w) {
+    return std::abs(sp) > cfg_.drive_min_rad_s && std::copysign(1.0, sp) * w < cfg_.drive_follow * std::abs(sp);
+  };
+  if (!prims_.empty() && (lagging(sp_l_, w_l_) || lagging(sp_r_, w_r_))) {
+    if (lag_since_ < 0) lag_since_ = t_;
+  } else {
+    lag_since_ = -1;
+  }
+  if (lag_since_ >= 0 && t_ - lag_since_ >= cfg_.drive_fault_s - 1e-9) {
+    lag_since_ = -1;
+    ++drive_faults_;
+    finish(false, "drive_fault", bus);
+    halt();
+    sp_l_ = sp_r_ = 0;
+    out.wheel_left_rad_s = out.wheel_right_rad_s = 0;
+    out.brake = true;
+    return;
+  }
 
   if (!prims_.empty()) {
     Prim& pr = prims_.front();
@@ -342,6 +377,17 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
         return;
       }
     } else if (pr.kind == Prim::turn) {
+      // a turn in place that moves the chassis: one wheel is not driving (the other one drags the
+      // robot along): brake before it sweeps into something
+      if (std::hypot(x_ - prim_x0_, y_ - prim_y0_) > cfg_.turn_drift_m) {
+        ++drive_faults_;
+        finish(false, "drive_fault", bus);
+        halt();
+        sp_l_ = sp_r_ = 0;
+        out.wheel_left_rad_s = out.wheel_right_rad_s = 0;
+        out.brake = true;
+        return;
+      }
       const double e = wrap(pr.dir_yaw - yaw_);
       const double mag = std::min(cfg_.omega_max_rad_s, std::sqrt(2.0 * cfg_.alpha_rad_s2 * std::abs(e)));
       w_des = std::abs(e) < 0.05 ? 3.0 * e : std::copysign(mag, e);
@@ -379,7 +425,7 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
     if (mode_ == Mode::moverobot && pr.kind == Prim::turn && pr.cells < 0) done_ += (pr.cells == -1 ? 'l' : 'r');
     cells_counted_ = 0;
     settle_ = 0;
-    prim_t0_ = t_;
+    begin_prim();
     if (prims_.empty()) finish(true, "", bus);
   }
 
@@ -388,7 +434,9 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
   v_cmd_ = std::abs(v_des) < std::abs(v_cmd_) ? v_cmd_ + std::clamp(v_des - v_cmd_, -cfg_.a_dec_m_s2 * 1.5 * dt, cfg_.a_dec_m_s2 * 1.5 * dt)
                                                : v_cmd_ + dv;
   w_cmd_ += std::clamp(w_des - w_cmd_, -cfg_.alpha_rad_s2 * dt, cfg_.alpha_rad_s2 * dt);
-  if (prims_.empty()) {
+  if (!prims_.empty()) stopping_ = false;
+  if (stopping_ && std::abs(v_cmd_) < 1e-3 && std::abs(w_cmd_) < 1e-3) stopping_ = false;
+  if (prims_.empty() && !stopping_) {
     v_cmd_ = 0;
     w_cmd_ = 0;
   } else {
@@ -398,7 +446,10 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
   const double b = p.wheel_half_track_m, r = p.wheel_radius_m;
   out.wheel_left_rad_s = (v_cmd_ + w_cmd_ * b) / r;
   out.wheel_right_rad_s = (v_cmd_ - w_cmd_ * b) / r;
-  out.brake = brake_ && prims_.empty();
+  out.brake = brake_ && prims_.empty() && !stopping_;
+  if (stopping_) brake_ = true;  // closes once the ramp is down
+  sp_l_ = out.wheel_left_rad_s;
+  sp_r_ = out.wheel_right_rad_s;
 }
 
 }  // namespace cargotwin::robot

@@ -13,9 +13,16 @@
 //   request  getenvmap: getenvmap(X)     -> reply envmap: envmap(ROWS) rows joined by '/', 'r' = robot
 //   request  engage: engage(OWNER,STEPTIME) -> reply engagedone: engagedone(OWNER) | engagerefused: engagerefused(OWNER)
 //   dispatch disengage: disengage(OWNER)
-//   event    alarm(X)                    halts at once (brakes); the running command ends failed
+//   event    alarm(X)                    halts at once: the running command ends failed, the speed is ramped
+//                                        down at the drives' braking rate (1.5 a_dec, yaw at alpha) and
+//                                        the holding brake closes when it is down
 // PLANDONE / PLANTODO are move strings over w (one cell), l, r (90-deg turns); "n" when empty.
 // A blocked cell ahead: the robot waits up to obstacle_wait_s for it to clear, then fails.
+// A drive that does not follow its set point (a stalled motor, the chassis pressed against
+// something) for drive_fault_s: the robot brakes at once and the running command ends failed
+// (moverobotfailed / setdirectionfailed / stepfailed(..,drive_fault)), instead of driving on with
+// one wheel and sweeping the hold. So does a turn in place whose centre drifts by turn_drift_m.
+// A later command tries again (the fault may have cleared).
 //
 // tick(view, out): at the controller's period; reads encoders, gyro, localisation fix, the front
 // range finder; writes the wheel-speed set points. Pose estimate: encoder odometry with gyro
@@ -48,6 +55,11 @@ struct BasicRobotConfig {
   double slip_window_s = 0.5, slip_abs_m = 0.03, slip_rel = 0.25, slip_hold_s = 3.0;
   double slip_v_max_m_s = 0.15, slip_a_dec_m_s2 = 0.15;
   double stop_margin_m = 0.02;  // emergency stop: anything closer than this in front of the chassis
+  // drive fault: a wheel turning at less than drive_follow of a set point above drive_min_rad_s
+  // (in the set point's direction) for drive_fault_s. Slip (a wheel spinning faster) is not one.
+  double drive_fault_s = 0.5, drive_follow = 0.5, drive_min_rad_s = 1.0;
+  // a turn in place whose chassis centre drifts further than this is a drive fault too
+  double turn_drift_m = 0.05;
 };
 
 class BasicRobot final : public sim::Actor {
@@ -66,6 +78,7 @@ class BasicRobot final : public sim::Actor {
   bool busy() const { return !prims_.empty() || mode_ != Mode::idle; }
   bool halted() const { return halted_; }
   bool slipping() const { return t_ < slip_until_; }
+  int drive_faults() const { return drive_faults_; }  // commands ended by a drive fault so far
   std::string task() const;
 
  private:
@@ -81,6 +94,7 @@ class BasicRobot final : public sim::Actor {
   void start_moverobot(GridCell target, const std::string& requester, sim::Bus& bus);
   void finish(bool ok, const std::string& cause, sim::Bus& bus);
   void halt();
+  void begin_prim();  // the current primitive starts now, from the estimated pose
   void estimate(const sim::SensorView& v, double dt);
   std::string map_text() const;
 
@@ -99,12 +113,14 @@ class BasicRobot final : public sim::Actor {
   std::string plan_, done_;   // the plan being executed and the moves already done
   std::vector<Prim> prims_;
   double prim_t0_ = 0;        // time the current primitive started
+  double prim_x0_ = 0, prim_y0_ = 0;  // and where the robot was then (estimate), m
   double blocked_since_ = -1;
   int settle_ = 0;
   int cells_counted_ = 0;     // cells of the current straight already counted in done_
   double v_cmd_ = 0, w_cmd_ = 0;
   bool halted_ = false;
   bool brake_ = false;
+  bool stopping_ = false;     // an alarm's controlled stop is ramping the speed down
   double t_ = 0;
   double step_t0_ = 0;
   std::string engaged_by_;
@@ -115,6 +131,10 @@ class BasicRobot final : public sim::Actor {
   std::vector<FixMark> fixes_;
   double enc_s_ = 0;          // accumulated encoder distance, m
   double slip_until_ = -1;
+  // drive fault detection: the last set points, the measured wheel speeds, since when one lags
+  double sp_l_ = 0, sp_r_ = 0, w_l_ = 0, w_r_ = 0;
+  double lag_since_ = -1;
+  int drive_faults_ = 0;
 };
 
 }  // namespace cargotwin::robot

@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
+#include <stdexcept>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -41,6 +43,7 @@ std::vector<std::string> expand_paths(const std::vector<std::string>& paths) {
 namespace {
 
 struct Job {
+  std::size_t index = 0;  // position in the whole (unsharded) file list
   std::string file, name, dir;
   pid_t pid = -1;
   std::chrono::steady_clock::time_point start;
@@ -62,7 +65,7 @@ std::string suites_of(const std::string& xml) {
   const auto a = xml.find("<testsuite ");
   const auto b = xml.rfind("</testsuite>");
   if (a == std::string::npos || b == std::string::npos) return "";
-  return xml.substr(a, b + 12 - a) + "\n";
+  return "  " + xml.substr(a, b + 12 - a) + "\n";
 }
 
 }  // namespace
@@ -84,6 +87,7 @@ int run_batch(const BatchOptions& opt) {
       for (int k = 2; names.count(name); ++k) name = sc.name + "-" + std::to_string(k);
       names.insert(name);
       Job j;
+      j.index = jobs.size() + static_cast<std::size_t>(invalid);
       j.file = f;
       j.name = name;
       j.dir = (fs::path(opt.out_dir) / name).string();
@@ -96,6 +100,14 @@ int run_batch(const BatchOptions& opt) {
   if (invalid) {
     std::fprintf(stderr, "cargotwin batch: %d invalid file(s); nothing was run\n", invalid);
     return 2;
+  }
+  // this machine's shard: file i goes to shard i % N + 1
+  const std::size_t files_total = jobs.size();
+  if (opt.shard_n > 0) {
+    std::vector<Job> mine;
+    for (const auto& j : jobs)
+      if (static_cast<int>(j.index % static_cast<std::size_t>(opt.shard_n)) + 1 == opt.shard_k) mine.push_back(j);
+    jobs = std::move(mine);
   }
   fs::create_directories(opt.out_dir);
   fs::remove(fs::path(opt.out_dir) / "summary.json");
@@ -180,11 +192,13 @@ int run_batch(const BatchOptions& opt) {
   sum["passed"] = jobs.size() - failed;
   sum["failed"] = failed;
   sum["jobs"] = opt.jobs;
+  if (opt.shard_n > 0) sum["shard"] = {{"k", opt.shard_k}, {"n", opt.shard_n}, {"files", files_total}};
   sum["wall_time_s"] = std::round(wall * 1000) / 1000;
   sum["runs"] = nlohmann::ordered_json::array();
   std::string suites;
   for (const auto& j : jobs) {
     nlohmann::ordered_json r;
+    r["index"] = j.index;
     r["name"] = j.name;
     r["file"] = j.file;
     r["passed"] = j.exit_code == 0;
@@ -221,8 +235,166 @@ int run_batch(const BatchOptions& opt) {
   write_file_atomic((fs::path(opt.out_dir) / "junit.xml").string(), junit);
   if (!opt.junit.empty()) write_file_atomic(opt.junit, junit);
   write_file_atomic((fs::path(opt.out_dir) / "summary.json").string(), sum.dump(2) + "\n");
-  std::printf("batch: %zu run, %zu passed, %zu failed in %.1f s (-j%d); %s/summary.json\n", jobs.size(), jobs.size() - failed, failed, wall,
-              opt.jobs, opt.out_dir.c_str());
+  const std::string shard = opt.shard_n > 0 ? " (shard " + std::to_string(opt.shard_k) + "/" + std::to_string(opt.shard_n) + " of " +
+                                                  std::to_string(files_total) + " files)"
+                                            : "";
+  std::printf("batch: %zu run%s, %zu passed, %zu failed in %.1f s (-j%d); %s/summary.json\n", jobs.size(), shard.c_str(),
+              jobs.size() - failed, failed, wall, opt.jobs, opt.out_dir.c_str());
+  return failed ? 1 : 0;
+}
+
+std::pair<int, int> parse_shard(const std::string& text) {
+  const auto slash = text.find('/');
+  int k = 0, n = 0;
+  try {
+    if (slash == std::string::npos) throw std::invalid_argument("");
+    std::size_t used = 0;
+    k = std::stoi(text.substr(0, slash), &used);
+    if (used != slash) throw std::invalid_argument("");
+    n = std::stoi(text.substr(slash + 1), &used);
+    if (used != text.size() - slash - 1) throw std::invalid_argument("");
+  } catch (const std::exception&) {
+    throw std::invalid_argument("--shard " + text + ": expected K/N with integers, e.g. 2/4");
+  }
+  if (n < 1 || k < 1 || k > n) throw std::invalid_argument("--shard " + text + ": expected 1 <= K <= N, e.g. 2/4");
+  return {k, n};
+}
+
+namespace {
+
+// the value of attribute `name` in the first tag of `xml` ("" when absent)
+std::string attribute(const std::string& tag, const std::string& name) {
+  const std::string key = " " + name + "=\"";
+  const auto a = tag.find(key);
+  if (a == std::string::npos) return "";
+  const auto b = tag.find('"', a + key.size());
+  return b == std::string::npos ? "" : tag.substr(a + key.size(), b - a - key.size());
+}
+
+// every <testsuite ...>...</testsuite> element of a junit file, in order
+std::vector<std::string> suite_elements(const std::string& xml) {
+  std::vector<std::string> out;
+  for (std::size_t at = xml.find("<testsuite "); at != std::string::npos; at = xml.find("<testsuite ", at)) {
+    const auto end = xml.find("</testsuite>", at);
+    if (end == std::string::npos) break;
+    out.push_back(xml.substr(at, end + 12 - at));
+    at = end + 12;
+  }
+  return out;
+}
+
+// the XML-escaped form of a name, as it appears in an attribute
+std::string unescape(std::string s) {
+  const std::pair<const char*, const char*> ents[] = {{"&lt;", "<"}, {"&gt;", ">"}, {"&quot;", "\""}, {"&apos;", "'"}, {"&amp;", "&"}};
+  for (const auto& [e, c] : ents)
+    for (std::size_t p = s.find(e); p != std::string::npos; p = s.find(e, p + 1)) s.replace(p, std::strlen(e), c);
+  return s;
+}
+
+}  // namespace
+
+int run_merge(const MergeOptions& opt) {
+  auto refuse = [](const std::string& why) {
+    std::fprintf(stderr, "cargotwin merge: %s; nothing was written\n", why.c_str());
+    return 2;
+  };
+  if (opt.dirs.empty()) return refuse("no folders given");
+  struct Part {
+    std::string dir;
+    nlohmann::ordered_json sum;
+    std::vector<std::string> suites;
+  };
+  std::vector<Part> parts;
+  for (const auto& d : opt.dirs) {
+    const auto sp = fs::path(d) / "summary.json", jp = fs::path(d) / "junit.xml";
+    if (!fs::exists(sp)) return refuse(sp.string() + " does not exist (is " + d + " a batch output folder?)");
+    Part p;
+    p.dir = d;
+    try {
+      p.sum = nlohmann::ordered_json::parse(read_file(sp.string()));
+    } catch (const std::exception& e) {
+      return refuse(sp.string() + " is not JSON: " + e.what());
+    }
+    if (!p.sum.contains("runs") || !p.sum["runs"].is_array()) return refuse(sp.string() + " has no runs list");
+    if (fs::exists(jp)) p.suites = suite_elements(read_file(jp.string()));
+    parts.push_back(std::move(p));
+  }
+  // shards: the same N and file count, every K once
+  const bool sharded = parts.front().sum.contains("shard");
+  int n = 0;
+  std::size_t files = 0;
+  if (sharded) {
+    n = parts.front().sum["shard"].value("n", 0);
+    files = parts.front().sum["shard"].value("files", std::size_t{0});
+    std::set<int> ks;
+    for (const auto& p : parts) {
+      if (!p.sum.contains("shard")) return refuse(p.dir + " is not a shard output (no \"shard\" in its summary.json)");
+      const auto& sh = p.sum["shard"];
+      if (sh.value("n", 0) != n || sh.value("files", std::size_t{0}) != files)
+        return refuse(p.dir + " is shard " + std::to_string(sh.value("k", 0)) + "/" + std::to_string(sh.value("n", 0)) + " of " +
+                      std::to_string(sh.value("files", 0)) + " files, the first folder's is of N=" + std::to_string(n) + " and " +
+                      std::to_string(files) + " files");
+      if (!ks.insert(sh.value("k", 0)).second) return refuse("shard " + std::to_string(sh.value("k", 0)) + "/" + std::to_string(n) + " given twice");
+    }
+    for (int k = 1; k <= n; ++k)
+      if (!ks.count(k)) return refuse("shard " + std::to_string(k) + "/" + std::to_string(n) + " is missing");
+  }
+  // the runs, in the whole list's order; each index exactly once
+  std::vector<nlohmann::ordered_json> runs;
+  std::map<std::string, std::size_t> index_of_name;
+  std::set<std::size_t> seen;
+  std::size_t passed = 0, failed = 0;
+  int jobs = 0;
+  double wall = 0;
+  nlohmann::ordered_json from = nlohmann::ordered_json::array();
+  for (const auto& p : parts) {
+    jobs += p.sum.value("jobs", 0);
+    wall = std::max(wall, p.sum.value("wall_time_s", 0.0));
+    nlohmann::ordered_json f{{"dir", p.dir}, {"runs", p.sum["runs"].size()}, {"wall_time_s", p.sum.value("wall_time_s", 0.0)}};
+    if (sharded) f["shard"] = p.sum["shard"];
+    from.push_back(f);
+    for (auto r : p.sum["runs"]) {
+      // batches without indices (older outputs): in the order given
+      if (!r.contains("index")) r["index"] = runs.size();
+      const auto i = r["index"].get<std::size_t>();
+      if (!seen.insert(i).second) return refuse("run index " + std::to_string(i) + " (" + r.value("name", "") + ") appears twice");
+      index_of_name[r.value("name", "")] = i;
+      (r.value("passed", false) ? passed : failed)++;
+      runs.push_back(r);
+    }
+  }
+  if (sharded && runs.size() != files)
+    return refuse(std::to_string(runs.size()) + " runs in the shards, but their file list has " + std::to_string(files));
+  std::sort(runs.begin(), runs.end(), [](const auto& a, const auto& b) { return a["index"].template get<std::size_t>() < b["index"].template get<std::size_t>(); });
+
+  nlohmann::ordered_json sum;
+  sum["total"] = runs.size();
+  sum["passed"] = passed;
+  sum["failed"] = failed;
+  sum["jobs"] = jobs;
+  sum["wall_time_s"] = wall;  // the shards ran side by side: the slowest one's
+  sum["runs"] = runs;
+  sum["merged"] = {{"shards", sharded ? n : static_cast<int>(parts.size())}, {"from", from}};
+
+  // the test suites, in the runs' order (a suite is named after its run)
+  std::vector<std::pair<std::size_t, std::string>> suites;
+  std::size_t unknown = runs.size();
+  for (const auto& p : parts)
+    for (const auto& el : p.suites) {
+      const auto it = index_of_name.find(unescape(attribute(el.substr(0, el.find('>')), "name")));
+      suites.emplace_back(it != index_of_name.end() ? it->second : unknown++, el);
+    }
+  std::stable_sort(suites.begin(), suites.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::string junit = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n";
+  for (const auto& [i, el] : suites) junit += "  " + el + "\n";
+  junit += "</testsuites>\n";
+
+  fs::create_directories(opt.out_dir);
+  write_file_atomic((fs::path(opt.out_dir) / "junit.xml").string(), junit);
+  if (!opt.junit.empty()) write_file_atomic(opt.junit, junit);
+  write_file_atomic((fs::path(opt.out_dir) / "summary.json").string(), sum.dump(2) + "\n");
+  std::printf("merge: %zu part(s), %zu run, %zu passed, %zu failed; %s/summary.json\n", parts.size(), runs.size(), passed, failed,
+              opt.out_dir.c_str());
   return failed ? 1 : 0;
 }
 

@@ -17,8 +17,10 @@
 #include <sstream>
 
 #include "scenarios/batch.hpp"
+#include "scenarios/media.hpp"
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
+#include "scenarios/sweep.hpp"
 
 namespace cargotwin::scenarios {
 
@@ -32,8 +34,21 @@ void on_signal(int) { g_interrupt.store(true); }
 // a scenario from a path, or the default day
 ScenarioDef load(const std::string& path) { return path.empty() ? default_scenario() : load_scenario_file(path); }
 
+// "1280x720" -> width, height; false when it is not WxH with positive numbers
+bool parse_size(const std::string& s, int& w, int& h) {
+  char x = 0, extra = 0;
+  return std::sscanf(s.c_str(), "%d%c%d%c", &w, &x, &h, &extra) == 3 && (x == 'x' || x == 'X') && w > 0 && h > 0;
+}
+
+// what the run subcommand's picture options say
+struct MediaArgs {
+  int fps = 30;
+  std::string size = "1280x720";
+  std::string camera = "overview";
+};
+
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
-           const std::string& controller, bool quiet) {
+           const std::string& controller, bool quiet, const MediaArgs& ma) {
   ScenarioDef sc;
   try {
     sc = load(file);
@@ -51,12 +66,29 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   sa.sa_handler = on_signal;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
-  (void)video;
-  (void)snapshots;
+  // pictures: video and snapshots when asked for; failure evidence always
+  MediaOptions mo;
+  mo.out_dir = out;
+  mo.video = video;
+  mo.snapshots = snapshots;
+  mo.fps = ma.fps;
+  mo.camera = ma.camera;
+  if (!parse_size(ma.size, mo.width, mo.height)) {
+    std::cerr << "cargotwin: invalid input: --size '" << ma.size << "' is not WxH (e.g. 1280x720)\n";
+    return 2;
+  }
+  std::optional<Media> media;
+  try {
+    media.emplace(mo);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return 2;
+  }
   RunResult r;
   try {
     // a report from an earlier run must not look like this one's if this one is cut short
     fs::remove(fs::path(out) / "report.json");
+    media->hook(opt);
     r = run_scenario(sc, opt);
   } catch (const std::runtime_error& e) {
     if (!controller.empty()) {
@@ -66,6 +98,8 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     throw;
   }
   write_outputs(sc, r, out);
+  const auto pictures = media->finish(sc, r);
+  for (const auto& w : media->warnings()) std::cerr << "cargotwin: warning: " << w << "\n";
   if (!quiet) {
     std::printf("%s: %s  (%s at t=%.1f s, %.2f s wall, %.0fx real time)\n", sc.name.c_str(), r.passed ? "PASSED" : "FAILED",
                 r.record.end_reason.c_str(), r.record.sim_time_s, r.wall_time_s, r.record.sim_time_s / std::max(r.wall_time_s, 1e-9));
@@ -73,9 +107,46 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     for (const auto& v : r.record.violations) std::printf("  [FAIL] invariant at t=%.2f: %s\n", v.t, v.what.c_str());
     if (!r.failure.empty()) std::printf("  [FAIL] %s\n", r.failure.c_str());
     for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+    if (media->failure_time() >= 0 && std::find(pictures.begin(), pictures.end(), "evidence/index.txt") != pictures.end())
+      std::printf("  evidence of the first failure (t=%.2f s): %s/evidence/\n", media->failure_time(), out.c_str());
     std::printf("  outputs: %s/\n", out.c_str());
   }
   return r.passed ? 0 : 1;
+}
+
+int do_snapshot(const std::string& file, double at, const std::string& camera, const std::string& size, const std::string& png,
+                std::optional<std::uint64_t> seed) {
+  ScenarioDef sc;
+  try {
+    sc = load(file);
+  } catch (const hold::InputError& e) {
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return 2;
+  }
+  SnapshotOptions so;
+  so.at_s = at;
+  so.camera = camera;
+  so.png = png;
+  if (!parse_size(size, so.width, so.height)) {
+    std::cerr << "cargotwin: invalid input: --size '" << size << "' is not WxH (e.g. 1280x720)\n";
+    return 2;
+  }
+  RunOptions opt;
+  opt.seed = seed;
+  SnapshotResult res;
+  try {
+    res = snapshot(sc, so, opt);
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return 2;
+  }
+  if (!res.note.empty()) std::cerr << "cargotwin: note: " << res.note << "\n";
+  if (!res.ok) {
+    std::cerr << "cargotwin: snapshot not written: " << res.error << "\n";
+    return 3;
+  }
+  std::printf("%s: t=%.2f s (%s camera) -> %s\n", sc.name.c_str(), res.t, camera.c_str(), png.c_str());
+  return 0;
 }
 
 int do_validate(const std::vector<std::string>& paths) {
@@ -113,6 +184,20 @@ int cli_main(int argc, char** argv) {
   run->add_flag("--snapshots", snapshots, "write snapshots/*.png at every message that changes the hold");
   run->add_option("--controller", controller, "a controller shared library (.so) instead of the built-in cargo logic");
   run->add_flag("-q,--quiet", quiet, "no progress and no summary");
+  MediaArgs ma;
+  run->add_option("--fps", ma.fps, "video frames per simulated second (default 30)");
+  run->add_option("--size", ma.size, "picture size WxH for the video, snapshots and evidence (default 1280x720)");
+  run->add_option("--camera", ma.camera, "overview | top | follow (default overview)");
+
+  std::string snap_file, snap_png, snap_camera = "overview", snap_size = "1280x720";
+  double snap_at = 0;
+  auto* snap = app.add_subcommand("snapshot", "run a scenario headless up to a time and render that moment into a PNG");
+  snap->add_option("scenario", snap_file, "scenario file (.json; without it: the built-in default day)");
+  snap->add_option("--at", snap_at, "simulated time, s")->required();
+  snap->add_option("--camera", snap_camera, "overview | top | follow (default overview)");
+  snap->add_option("--size", snap_size, "WxH (default 1280x720)");
+  snap->add_option("--seed", seed, "overrides the scenario's seed");
+  snap->add_option("-o,--output", snap_png, "the PNG to write")->required();
 
   std::vector<std::string> paths;
   int jobs = 0;
@@ -123,6 +208,27 @@ int cli_main(int argc, char** argv) {
   batch->add_option("-j,--jobs", jobs, "parallel runs (default: the number of cores)");
   batch->add_option("--junit", junit, "also write the merged junit.xml here");
   batch->add_option("--timeout", timeout, "wall-clock limit per run, s (default 600)");
+  std::string shard;
+  batch->add_option("--shard", shard, "run only shard K of N (K/N, 1-based): file i of the sorted list goes to shard i % N + 1");
+
+  // sweep: seeded variants of one scenario; merge: shard outputs into one summary and junit
+  std::string sweep_file;
+  int sweep_runs = 10;
+  std::vector<std::string> vary;
+  std::optional<std::uint64_t> base_seed;
+  auto* sweep = app.add_subcommand("sweep", "run N seeded, randomized variants of one scenario in parallel; pass rate and worst cases");
+  sweep->add_option("scenario", sweep_file, "scenario file (.json)")->required();
+  sweep->add_option("--runs", sweep_runs, "number of variants (default 10); variant i has seed base + i");
+  sweep->add_option("--vary", vary, "PATH=LO:HI: the value at JSON pointer PATH drawn uniformly in [LO, HI] per variant (repeatable)");
+  sweep->add_option("--seed", base_seed, "base seed (default: the scenario's seed)");
+  sweep->add_option("-j,--jobs", jobs, "parallel runs (default: the number of cores)");
+  sweep->add_option("--out", out, "output folder (default out/sweep/<scenario name>/)");
+  sweep->add_option("--timeout", timeout, "wall-clock limit per run, s (default 600)");
+  std::vector<std::string> merge_dirs;
+  auto* merge = app.add_subcommand("merge", "join batch shard outputs (summary.json, junit.xml) into one");
+  merge->add_option("dirs", merge_dirs, "the shards' --out folders")->required();
+  merge->add_option("--out", out, "output folder (default out/merged/)");
+  merge->add_option("--junit", junit, "also write the merged junit.xml here");
 
   std::vector<std::string> vpaths;
   auto* validate = app.add_subcommand("validate", "check scenario files without running them");
@@ -135,7 +241,8 @@ int cli_main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;
   }
   try {
-    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet);
+    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma);
+    if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
     if (batch->parsed()) {
       BatchOptions bo;
@@ -145,7 +252,39 @@ int cli_main(int argc, char** argv) {
       bo.junit = junit;
       bo.timeout_s = timeout;
       bo.self = "/proc/self/exe";
+      if (!shard.empty()) {
+        try {
+          std::tie(bo.shard_k, bo.shard_n) = parse_shard(shard);
+        } catch (const std::invalid_argument& e) {
+          std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+          return 2;
+        }
+      }
       return run_batch(bo);
+    }
+    if (sweep->parsed()) {
+      SweepOptions so;
+      so.scenario = sweep_file;
+      so.runs = sweep_runs;
+      try {
+        for (const auto& v : vary) so.vary.push_back(parse_vary(v));
+      } catch (const std::invalid_argument& e) {
+        std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+        return 2;
+      }
+      so.base_seed = base_seed;
+      so.jobs = jobs > 0 ? jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      so.out_dir = out;
+      so.timeout_s = timeout;
+      so.self = "/proc/self/exe";
+      return run_sweep(so);
+    }
+    if (merge->parsed()) {
+      MergeOptions mo;
+      mo.dirs = merge_dirs;
+      if (!out.empty()) mo.out_dir = out;
+      mo.junit = junit;
+      return run_merge(mo);
     }
   } catch (const hold::InputError& e) {
     std::cerr << "cargotwin: invalid input: " << e.what() << "\n";

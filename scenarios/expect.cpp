@@ -1,5 +1,6 @@
 #include "scenarios/expect.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -80,13 +81,22 @@ ExpectationResult check_request(const RequestExpect& x, const RunRecord& run) {
                      : "request " + x.request + " was never sent: its action never fired";
     return res;
   }
+  // when the request ended (decided for a rejection, done otherwise), -1 while pending
+  const double t_end = r->outcome == "pending" ? -1 : r->outcome == "rejected" ? r->t_decided : r->t_done;
+  // the earlier of the deadline (when given) and the time it ended otherwise
+  auto fail_time = [&](double t) {
+    if (x.by_s && (t < 0 || *x.by_s < t)) return *x.by_s;
+    return t;
+  };
   if (r->outcome != x.outcome) {
+    res.t_fail = fail_time(t_end);
     // the story of what happened says all the rest
     res.detail = "expected " + x.outcome + ", but it ended " + request_story(*r);
     if (r->outcome == "pending") res.detail = "expected " + x.outcome + ", but it is still " + request_story(*r) + " at the end of the run";
     return res;
   }
   std::vector<std::string> wrong;
+  if ((x.reason && r->reason != *x.reason) || (x.slot && r->slot != *x.slot)) res.t_fail = t_end;
   if (x.reason && r->reason != *x.reason)
     wrong.push_back("expected reason " + *x.reason + ", saw " + (r->reason.empty() ? std::string("none") : r->reason));
   if (x.slot && r->slot != *x.slot)
@@ -96,6 +106,7 @@ ExpectationResult check_request(const RequestExpect& x, const RunRecord& run) {
     const bool rejected = x.outcome == "rejected";
     const double t = rejected ? r->t_decided : r->t_done;
     const std::string what = rejected ? "decided" : "done";
+    if (t < 0 || t > *x.by_s) res.t_fail = res.t_fail < 0 ? *x.by_s : std::min(res.t_fail, *x.by_s);
     if (t < 0) wrong.push_back("expected it " + what + " by " + at(*x.by_s) + ", but it was never " + what);
     else if (t > *x.by_s) wrong.push_back("expected it " + what + " by " + at(*x.by_s) + ", but it was " + what + " at " + at(t));
   }
@@ -161,6 +172,11 @@ ExpectationResult check_message(const MessageExpect& x, const RunRecord& run) {
     return res;
   }
 
+  // when it failed: the first message too many, or the end of the window for too few
+  const std::optional<int> most = x.count ? x.count : x.max_count;
+  if (most && n > static_cast<std::size_t>(*most)) res.t_fail = in[static_cast<std::size_t>(*most)];
+  else if (std::isfinite(hi)) res.t_fail = hi;
+
   // what was expected, and what was seen
   std::string window;
   if (!x.after.empty()) {
@@ -224,6 +240,7 @@ ExpectationResult check_halts(const HaltExpect& x, const RunRecord& run) {
     }
     if (halt == samples.size()) {
       if (t_until <= deadline) continue;  // M2 came before the robot had to be still
+      res.t_fail = deadline;
       // the speed at the deadline (the last sample up to it)
       const TraceSample* last = nullptr;
       for (const auto& s : samples)
@@ -240,6 +257,7 @@ ExpectationResult check_halts(const HaltExpect& x, const RunRecord& run) {
     // it must stay still until M2
     for (std::size_t k = halt; k < samples.size() && samples[k].t < t_until; ++k) {
       if (std::fabs(samples[k].v_mps) >= halt_speed_mps) {
+        res.t_fail = samples[k].t;
         res.detail = "after " + occ + " the robot halted at " + at(t_halt) + " but moved again at " + at(samples[k].t) +
                      " (|v| = " + num(std::fabs(samples[k].v_mps)) + " m/s) before " +
                      (std::isfinite(t_until) ? x.until + " at " + at(t_until) : std::string("the end of the run"));
@@ -286,6 +304,14 @@ ExpectationResult check_final(const FinalExpect& x, const RunRecord& run) {
     if (want != saw) wrong.push_back("robot: expected at " + want + ", saw at " + saw);
     else right.push_back("robot at " + saw);
   }
+  // where the containers are: in the IOPort, on the robot
+  auto place = [&](const char* where, const std::optional<std::optional<int>>& want, const std::optional<int>& saw) {
+    if (!want) return;
+    if (*want != saw) wrong.push_back(std::string(where) + ": expected " + pid_text(*want) + ", saw " + pid_text(saw));
+    else right.push_back(std::string(where) + " " + pid_text(saw));
+  };
+  place("ioport", x.ioport, f.ioport);
+  place("carrying", x.carrying, f.carrying);
   res.passed = wrong.empty();
   const auto& parts = res.passed ? right : wrong;
   for (std::size_t i = 0; i < parts.size(); ++i) res.detail += (i ? "; " : "") + parts[i];
@@ -334,6 +360,8 @@ std::string describe(const ExpectDef& e) {
       if (f.load_kg) s += " load " + num(*f.load_kg) + " kg,";
       if (f.led) s += std::string(" led ") + (*f.led ? "on" : "off") + ",";
       if (f.robot_cell) s += " robot at " + cell_text(f.robot_cell->x, f.robot_cell->y) + ",";
+      if (f.ioport) s += " ioport=" + (*f.ioport ? std::to_string(**f.ioport) : std::string("null")) + ",";
+      if (f.carrying) s += " carrying=" + (*f.carrying ? std::to_string(**f.carrying) : std::string("null")) + ",";
       if (s.back() == ',') s.pop_back();
       return s;
     }

@@ -30,6 +30,11 @@ struct ExpectationResult {
   bool passed = false;
   std::string text;       // e.g. "request r1 ends loaded in SLOT1 by t=120 s"
   std::string detail;     // e.g. "loaded into SLOT1 at t=63.2 s"
+  // when it failed, the simulated time (s) at which the failure can be named: the by_s deadline
+  // missed, the time a request ended otherwise, the first message too many, the end of a message
+  // window, the halt deadline or the time the robot moved again; -1 when none can be (a final-state
+  // expectation, a request still pending at the end: the run's end is meant)
+  double t_fail = -1;
 };
 
 // the one-line human rendering of an expectation

@@ -37,6 +37,8 @@ struct FinalState {
   int cell_x = 0, cell_y = 0;
   std::string heading;  // up | down | left | right
   double x_m = 0, y_m = 0, yaw_deg = 0;
+  std::optional<int> ioport;    // PID of the container standing in the IOPort, if any
+  std::optional<int> carrying;  // PID of the container on the robot's deck, if any
 };
 
 struct InvariantViolation {
@@ -52,6 +54,9 @@ struct RunRecord {
   std::map<std::string, double> action_times; // timeline action id -> time it fired (absent: never)
   FinalState final;
   std::vector<InvariantViolation> violations;
+  // what the scenario did on purpose and the monitor reports without failing the run (a container
+  // knocked off by a push_robot), same form as a violation
+  std::vector<InvariantViolation> incidents;
   double sim_time_s = 0;
   std::string end_reason;                     // idle | duration
 };

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <map>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -189,9 +190,23 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     return h;
   };
 
+  // a push_robot fired: from then on a container knocked off or tipped over is the scenario's doing,
+  // and so is the robot touching a fixture within push_grace_s of the latest push
+  bool pushed = false;
+  double last_push_t = 0;
+  constexpr double push_grace_s = 2.0;
+  struct Contacts {
+    int steps = 0;
+    double t = 0;       // the first one, s
+    std::string what;   // what it touched then
+  };
+  Contacts own_contacts, pushed_contacts;
+  int contacts_seen = 0;
+
   // fires one action now
   auto fire = [&](const ActionDef& a, double t) {
-    if (!a.id.empty()) rec.action_times[a.id] = t;
+    // on the log's clock (rounded like every logged time), so a message of the same tick is not before it
+    if (!a.id.empty()) rec.action_times[a.id] = tr6(t);
     switch (a.kind) {
       case ActionKind::request_load: {
         const auto seq = bus.request("load_product", "client", "cargoservice", "product(" + std::to_string(a.pid.value_or(0)) + ")");
@@ -260,7 +275,11 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
         }
         break;
       }
-      case ActionKind::push_robot: hw.push_robot(a.impulse[0], a.impulse[1]); break;
+      case ActionKind::push_robot:
+        hw.push_robot(a.impulse[0], a.impulse[1]);
+        pushed = true;
+        last_push_t = t;
+        break;
       case ActionKind::create_product: {
         weight_of[a.product.pid] = a.product.weight;
         bus.request("createProduct", "client", "productservice", "product(" + to_json(a.product).dump() + ")");
@@ -294,29 +313,56 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     if (++violation_count[what.substr(0, what.find(':'))] <= 3) rec.violations.push_back({tr6(t), what});
   };
   const double W = sc.layout.cols * sc.layout.cell_m, H = sc.layout.rows * sc.layout.cell_m;
+  // a body this far outside the hold's walls (m), or below the floor / above the walls, escaped
+  constexpr double escape_m = 0.5;
+  auto escaped = [&](const sim::Vec3& p) {
+    return p[0] < -escape_m || p[1] < -escape_m || p[0] > W + escape_m || p[1] > H + escape_m || p[2] < -escape_m || p[2] > 2.0;
+  };
+  std::set<int> reported;  // containers already listed as incidents
+  auto incident = [&](double t, int pid, const std::string& what) {
+    if (reported.insert(pid).second) rec.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
+  };
   auto check_invariants = [&](double t) {
     const auto tr = hw.robot().truth();
-    if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps)) {
+    const auto chassis = hw.world().pose(hw.robot().chassis());
+    if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps) || !std::isfinite(tr.yaw_rad) ||
+        !std::isfinite(chassis.pos[2])) {
       res.failure = "numerical trouble: the robot's state is not finite at t=" + std::to_string(t);
       return false;
     }
-    if (tr.x_m < -0.5 || tr.y_m < -0.5 || tr.x_m > W + 0.5 || tr.y_m > H + 0.5) {
+    if (escaped({tr.x_m, tr.y_m, chassis.pos[2]})) {
       res.failure = "numerical trouble: the robot left the hold at t=" + std::to_string(t);
       return false;
     }
     if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
+    // the chassis upright: a robot on its side is a wreck, whatever else happens
+    if (chassis.up[2] < std::cos(30.0 * pi / 180)) violate(t, "robot_tipped: the chassis is tilted more than 30 degrees");
     std::map<std::string, int> per_slot;
     for (const auto& k : hw.containers()) {
       if (!k.present) continue;
-      const auto p = hw.world().pose(k.body).pos;
-      if (!std::isfinite(p[0]) || !std::isfinite(p[2])) {
-        res.failure = "numerical trouble: container " + std::to_string(k.pid) + " is not finite";
+      const auto pose = hw.world().pose(k.body);
+      const auto& p = pose.pos;
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]) || !std::isfinite(pose.up[2])) {
+        res.failure = "numerical trouble: container " + std::to_string(k.pid) + " is not finite at t=" + std::to_string(t);
+        return false;
+      }
+      if (escaped(p)) {
+        res.failure = "numerical trouble: container " + std::to_string(k.pid) + " left the hold at t=" + std::to_string(t) + " (" +
+                      std::to_string(p[0]) + "," + std::to_string(p[1]) + "," + std::to_string(p[2]) + ")";
         return false;
       }
       const auto pl = hw.place(k);
-      if (pl.where == hold::ContainerPlace::floor)
-        violate(t, "container_lost: container " + std::to_string(k.pid) + " is on the floor at (" + std::to_string(p[0]) + "," + std::to_string(p[1]) + ")");
-      if (pl.tipped) violate(t, "container_tipped: container " + std::to_string(k.pid) + " tipped over");
+      const std::string at = " at (" + std::to_string(p[0]) + "," + std::to_string(p[1]) + ")";
+      if (pl.where == hold::ContainerPlace::floor) {
+        const std::string what = "container_lost: container " + std::to_string(k.pid) + " is on the floor" + at;
+        if (pushed) incident(t, k.pid, what);
+        else violate(t, what);
+      }
+      if (pl.tipped) {
+        const std::string what = "container_tipped: container " + std::to_string(k.pid) + " tipped over" + at;
+        if (pushed) incident(t, k.pid, what);
+        else violate(t, what);
+      }
       if (pl.where == hold::ContainerPlace::in_slot) ++per_slot[pl.slot_name];
     }
     for (const auto& [s, n] : per_slot)
@@ -469,6 +515,17 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     }
     if (step == total_steps) break;
     hw.physics_step(cmd);
+    // contacts: the robot's own doing, or within push_grace_s of a shove (the scenario's doing)
+    if (hw.fixture_contacts() > contacts_seen) {
+      const bool shoved = pushed && t - last_push_t <= push_grace_s;
+      Contacts& c = shoved ? pushed_contacts : own_contacts;
+      if (c.steps == 0) {
+        c.t = tr6(t);
+        c.what = hw.last_contact_what();
+      }
+      c.steps += hw.fixture_contacts() - contacts_seen;
+      contacts_seen = hw.fixture_contacts();
+    }
     cmd.gripper = sim::GripperCommand::none;
   }
   if (tty) std::fprintf(stderr, "\n");
@@ -509,6 +566,9 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     }
   }
   fin.led = cmd.led_on;
+  if (const int i = hw.container_at_ioport(); i >= 0) fin.ioport = hw.containers()[static_cast<std::size_t>(i)].pid;
+  for (const auto& k : hw.containers())
+    if (k.present && hw.place(k).where == hold::ContainerPlace::robot) fin.carrying = k.pid;
   const auto tr = hw.robot().truth();
   fin.x_m = tr.x_m;
   fin.y_m = tr.y_m;
@@ -518,10 +578,17 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
   const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
   fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
   res.fixture_contacts = hw.fixture_contacts();
-  if (res.fixture_contacts > 0)
-    rec.violations.push_back({rec.sim_time_s, "robot_contact: the robot touched a wall, block or slot box during " +
-                                                  std::to_string(res.fixture_contacts) + " physics steps"});
+  if (own_contacts.steps > 0)
+    rec.violations.push_back({own_contacts.t, "robot_contact: the robot touched a wall, block or slot box during " +
+                                                  std::to_string(own_contacts.steps) + " physics steps, first at t=" +
+                                                  std::to_string(own_contacts.t) + " (" + own_contacts.what + ")"});
+  if (pushed_contacts.steps > 0)
+    rec.incidents.push_back({pushed_contacts.t, "robot_contact: the robot was shoved against a wall, block or slot box (" +
+                                                    pushed_contacts.what + "), " + std::to_string(pushed_contacts.steps) +
+                                                    " physics steps within " + std::to_string(push_grace_s) +
+                                                    " s of a push_robot: reported, not a violation"});
 
+  for (const auto& v : rec.incidents) res.warnings.push_back("incident at t=" + std::to_string(v.t) + ": " + v.what);
   res.expectations = evaluate_all(sc.expect, rec);
   res.passed = res.failure.empty() && !res.interrupted && rec.violations.empty();
   for (const auto& e : res.expectations) res.passed = res.passed && e.passed;
@@ -601,6 +668,8 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
   fin["slots"] = slots;
   fin["load_kg"] = rec.final.load_kg;
   fin["led"] = rec.final.led ? "on" : "off";
+  fin["ioport"] = rec.final.ioport ? ordered_json(*rec.final.ioport) : ordered_json(nullptr);
+  fin["carrying"] = rec.final.carrying ? ordered_json(*rec.final.carrying) : ordered_json(nullptr);
   fin["robot"] = {{"cell", {rec.final.cell_x, rec.final.cell_y}},
                   {"heading", rec.final.heading},
                   {"x_m", std::round(rec.final.x_m * 1e4) / 1e4},
@@ -609,6 +678,8 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
   j["final"] = fin;
   j["invariant_violations"] = ordered_json::array();
   for (const auto& v : rec.violations) j["invariant_violations"].push_back({{"t", v.t}, {"what", v.what}});
+  j["incidents"] = ordered_json::array();
+  for (const auto& v : rec.incidents) j["incidents"].push_back({{"t", v.t}, {"what", v.what}});
   j["warnings"] = r.warnings;
   j["state_hash"] = r.state_hash;
   // the manifest: what produced this run

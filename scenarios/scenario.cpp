@@ -683,7 +683,7 @@ struct ScenarioParser : Checker {
   void final_expect(const json& e, const std::string& p, FinalExpect& f) const {
     const std::string q = p + "/final";
     const json& v = e["final"];
-    object(v, q, "an object with slots, load_kg, led and/or robot_cell");
+    object(v, q, "an object with slots, load_kg, led, robot_cell, ioport and/or carrying");
     reject_unknown_keys(v, accepted_keys().at("final"), file, q, " in final");
     if (v.empty()) fail(q, "checks nothing; allowed: at least one of " + join(accepted_keys().at("final")));
     if (v.contains("slots")) {
@@ -705,6 +705,13 @@ struct ScenarioParser : Checker {
         fail(q + "/robot_cell", "cell " + cell_text(c) + " is an obstacle ('X'): the robot can never be there");
       f.robot_cell = c;
     }
+    // a PID, or null for "no container there"
+    auto pid_or_null = [&](const char* key) -> std::optional<int> {
+      if (v[key].is_null()) return std::nullopt;
+      return static_cast<int>(integer(v[key], q + "/" + key, 1, INT_MAX));
+    };
+    if (v.contains("ioport")) f.ioport = pid_or_null("ioport");
+    if (v.contains("carrying")) f.carrying = pid_or_null("carrying");
   }
 
   ExpectDef expectation(const json& e, std::size_t i) const {
@@ -850,7 +857,7 @@ const std::map<std::string, std::vector<std::string>>& accepted_keys() {
     m["expect/robot_halts"] = {"robot_halts", "note"};
     m["expect/final"] = {"final", "note"};
     m["robot_halts"] = {"after", "within_s", "until"};
-    m["final"] = {"slots", "load_kg", "led", "robot_cell"};
+    m["final"] = {"slots", "load_kg", "led", "robot_cell", "ioport", "carrying"};
     return m;
   }();
   return keys;

@@ -127,6 +127,10 @@ struct FinalExpect {
   std::optional<double> load_kg;                    // ±0.001
   std::optional<bool> led;                          // true = on
   std::optional<Cell> robot_cell;
+  // where the containers are at the end (ground truth): the one standing in the IOPort and the one
+  // on the robot's deck, each a PID or nullopt for none; the outer optional is "not checked"
+  std::optional<std::optional<int>> ioport;
+  std::optional<std::optional<int>> carrying;
 };
 
 struct ExpectDef {

@@ -49,6 +49,7 @@ struct Commands {
   double wheel_left_rad_s = 0, wheel_right_rad_s = 0;  // wheel-speed set points for the motor drives
   bool brake = false;                                  // hold both wheels still with full torque
   GripperCommand gripper = GripperCommand::none;       // edge-triggered: acted on once
+  bool gripper_hold = false;                           // level: a stroke in progress stops where it is
   bool led_on = false;
 };
 

@@ -311,7 +311,9 @@ TEST_CASE("a real failure goes HOME, then moveProductFailed", "[cargorobot]") {
     CHECK(r.answers() == std::vector<std::string>{"moveProductFailed: fail(no_container_at_ioport)"});
   }
   SECTION("path to the slot blocked: the container comes HOME on board") {
-    Rig r;
+    CargoRobotConfig cfg;
+    cfg.carry_retries = 0;  // (the retries have a test of their own)
+    Rig r(cfg);
     r.robot.blocked = {"moverobot(1,1)"};
     r.move("SLOT1");
     const auto c = r.commands();
@@ -358,6 +360,50 @@ TEST_CASE("the way HOME blocked too: retries after a pause, then failed anyway",
   CHECK(r.answers() == std::vector<std::string>{"moveProductFailed: fail(path_blocked_to_ioport)"});
   CHECK(r.cr.home_blocked());
   CHECK(r.cr.phase() == RobotPhase::idle);
+}
+
+TEST_CASE("the way to the slot blocked with the container on board: retries, then HOME on board", "[cargorobot]") {
+  CargoRobotConfig cfg;
+  cfg.carry_retries = 2;
+  cfg.retry_pause_s = 1.5;
+  Rig r(cfg);
+  r.robot.blocked = {"moverobot(1,1)"};
+  r.bus.set_now(10.0);
+  r.move("SLOT1");
+  CHECK(r.commands().size() == 4);  // to the IOPort, the turn, the take, the failed carry
+  CHECK(r.cr.task() == "carrying to SLOT1 (way blocked, retrying)");
+  CHECK(r.answers().empty());
+  r.cr.tick(11.4, r.bus);  // before the pause ends: nothing
+  r.bus.deliver();
+  CHECK(r.commands().size() == 4);
+  r.bus.set_now(11.5);
+  r.cr.tick(11.5, r.bus);
+  r.bus.deliver();
+  CHECK(r.commands().back() == "moverobot: moverobot(1,1)");
+  CHECK(r.commands().size() == 5);
+  SECTION("the way clears: the job goes on and the container is stored") {
+    r.robot.blocked.clear();
+    r.bus.set_now(13.0);
+    r.cr.tick(13.0, r.bus);
+    r.bus.deliver();
+    CHECK(r.answers() == std::vector<std::string>{"movedProduct: result(SLOT1)"});
+    CHECK_FALSE(r.cr.carrying());
+  }
+  SECTION("still blocked after the last retry: HOME on board, then failed") {
+    r.bus.set_now(13.0);
+    r.cr.tick(13.0, r.bus);
+    r.bus.deliver();
+    const auto c = r.commands();
+    REQUIRE(c.size() == 8);
+    CHECK(c[5] == "moverobot: moverobot(1,1)");
+    CHECK(c[6] == "moverobot: moverobot(0,0)");
+    CHECK(r.answers() == std::vector<std::string>{"moveProductFailed: fail(path_blocked_to_slot_carrying)"});
+    CHECK(r.cr.carrying());
+    // the robot is loaded with that container: the next job is refused without moving
+    r.move("SLOT2");
+    CHECK(r.answers().back() == "moveProductFailed: fail(robot_loaded)");
+    CHECK(r.commands().size() == 8);
+  }
 }
 
 TEST_CASE("the way HOME blocked after the release: the container is stored, movedProduct", "[cargorobot]") {

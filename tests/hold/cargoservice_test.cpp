@@ -286,6 +286,49 @@ TEST_CASE("without a container the accepted request waits; a container that left
   CHECK(r.robot.moves.size() == 1);
 }
 
+TEST_CASE("a container left at the port by a request that did not take it is not carried for another product",
+          "[cargoservice]") {
+  Rig r;
+  SECTION("rejected: the next product waits until the port was empty and a container came again") {
+    r.container_arrives();
+    r.load(9);  // 501 kg: overweight, its container stays at the port
+    CHECK(r.last_reply() == "loadRefused: refused(overweight)");
+    REQUIRE(r.cs.left_at_port() == 9);
+    r.load(4);
+    CHECK(r.last_reply() == "loadedProduct: slot(SLOT1)");
+    CHECK(r.robot.moves.empty());
+    CHECK(r.cs.requests()[1].waiting == "waiting_container");
+    r.container_taken();
+    CHECK_FALSE(r.cs.left_at_port());
+    CHECK(r.robot.moves.empty());
+    r.container_arrives();
+    CHECK(r.robot.moves.size() == 1);
+  }
+  SECTION("failed before the pickup: another product waits, a retry of the same product takes it") {
+    r.load(4);
+    r.container_arrives();
+    r.robot.fail(r.bus, "path_blocked_to_ioport");
+    CHECK(r.cs.left_at_port() == 4);
+    const bool retry = GENERATE(false, true);
+    r.load(retry ? 4 : 5);
+    if (retry) {
+      REQUIRE(r.robot.moves.size() == 1);
+      r.robot.succeed(r.bus);
+      CHECK(r.cs.slot_pids().at("SLOT1") == 4);
+      CHECK_FALSE(r.cs.left_at_port());
+    } else {
+      CHECK(r.robot.moves.empty());
+      CHECK(r.cs.requests()[1].waiting == "waiting_container");
+    }
+  }
+  SECTION("failed with the container on board: the port holds nobody's container") {
+    r.load(4);
+    r.container_arrives();
+    r.robot.fail(r.bus, "path_blocked_to_slot_carrying");
+    CHECK_FALSE(r.cs.left_at_port());
+  }
+}
+
 TEST_CASE("sonar_error stops, lights the LED, and nothing new starts; problem_solved resumes", "[cargoservice]") {
   Rig r;
   r.load(1);  // accepted, waiting for its container

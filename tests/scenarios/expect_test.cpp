@@ -337,6 +337,29 @@ TEST_CASE("final state", "[expect][final]") {
   }
 }
 
+TEST_CASE("final state: where the containers are (IOPort, robot)", "[expect][final]") {
+  RunRecord run;
+  run.final.ioport = 17;
+  const std::string text = R"({"final": {"ioport": 17, "carrying": null}})";
+  SECTION("holds") {
+    const auto r = evaluate(expectation(text), run);
+    CHECK(r.passed);
+    CHECK(r.detail == "ioport 17; carrying empty");
+    CHECK(r.text == "final: ioport=17, carrying=null");
+  }
+  SECTION("the container went onto the robot instead") {
+    run.final.ioport.reset();
+    run.final.carrying = 17;
+    const auto r = evaluate(expectation(text), run);
+    CHECK_FALSE(r.passed);
+    CHECK(r.detail == "ioport: expected 17, saw empty; carrying: expected empty, saw 17");
+  }
+  SECTION("not given: not checked") {
+    run.final.carrying = 5;
+    CHECK(evaluate(expectation(R"({"final": {"ioport": 17}})"), run).passed);
+  }
+}
+
 TEST_CASE("evaluate_all keeps the order and the indices", "[expect]") {
   json j = json::parse(R"({
     "name": "all", "duration_s": 50,

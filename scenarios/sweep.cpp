@@ -1,0 +1,295 @@
+#include "scenarios/sweep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include "hold/layout.hpp"
+#include "scenarios/batch.hpp"
+#include "scenarios/runner.hpp"
+#include "scenarios/scenario.hpp"
+
+namespace cargotwin::scenarios {
+
+namespace fs = std::filesystem;
+using nlohmann::ordered_json;
+using json = nlohmann::ordered_json;  // documents keep their keys in the order written
+
+VaryDef parse_vary(const std::string& text) {
+  // PATH=LO:HI; the pointer may itself hold '=' in a key, so split at the last one
+  const auto eq = text.rfind('=');
+  if (eq == std::string::npos || eq == 0)
+    throw std::invalid_argument("--vary " + text + ": expected PATH=LO:HI, e.g. /timeline/2/delay=4:9");
+  VaryDef v;
+  v.path = text.substr(0, eq);
+  for (std::size_t a = 0; a <= v.path.size();) {
+    const auto b = std::min(v.path.find(',', a), v.path.size());
+    v.paths.push_back(v.path.substr(a, b - a));
+    a = b + 1;
+  }
+  for (const auto& p : v.paths)
+    if (p.empty() || p.front() != '/')
+      throw std::invalid_argument("--vary " + text + ": each PATH must be a JSON pointer starting with '/', e.g. /timeline/2/delay");
+  const std::string range = text.substr(eq + 1);
+  const auto colon = range.find(':', range.empty() ? 0 : 1);  // LO may be negative
+  try {
+    if (colon == std::string::npos) throw std::invalid_argument("");
+    std::size_t used = 0;
+    v.lo = std::stod(range.substr(0, colon), &used);
+    if (used != colon) throw std::invalid_argument("");
+    v.hi = std::stod(range.substr(colon + 1), &used);
+    if (used != range.size() - colon - 1) throw std::invalid_argument("");
+  } catch (const std::exception&) {
+    throw std::invalid_argument("--vary " + text + ": expected PATH=LO:HI with numbers LO <= HI, e.g. /config/floor_friction=0.5:1.0");
+  }
+  if (!(v.lo <= v.hi) || !std::isfinite(v.lo) || !std::isfinite(v.hi))
+    throw std::invalid_argument("--vary " + text + ": LO must be <= HI");
+  for (const auto& p : v.paths) {
+    try {
+      (void)json::json_pointer(p);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("--vary " + text + ": " + e.what());
+    }
+  }
+  return v;
+}
+
+namespace {
+
+std::string slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+bool integral(double x) { return std::floor(x) == x && std::abs(x) < 9e15; }
+
+// "0.1234" -> 0.1234, trailing zeros gone: what the variant file and the table show
+std::string text_of(const json& v) {
+  if (v.is_number_integer()) return v.dump();
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4f", v.get<double>());
+  std::string s = b;
+  while (s.size() > 1 && s.back() == '0') s.pop_back();
+  if (!s.empty() && s.back() == '.') s.pop_back();
+  return s;
+}
+
+// the value the pointer names must exist, or its deepest existing ancestor be an object to which the
+// missing members are added (/config/floor_friction in a scenario without "config")
+void check_path(const json& doc, const std::string& path) {
+  json::json_pointer p(path);
+  if (doc.contains(p)) return;
+  while (!p.empty() && !doc.contains(p)) p = p.parent_pointer();
+  if (doc.at(p).is_object()) return;
+  throw std::invalid_argument("--vary " + path + ": the scenario has nothing there, and " + (p.empty() ? "/" : p.to_string()) +
+                              " is not an object a member could be added to (an array index must exist)");
+}
+
+// layout and products files, relative to the scenario's folder, made absolute for the variants
+void absolute_paths(json& doc, const fs::path& base) {
+  if (doc.contains("layout") && doc["layout"].is_string()) {
+    const std::string l = doc["layout"];
+    if (!hold::is_builtin_layout(l) && fs::path(l).is_relative()) doc["layout"] = fs::absolute(base / l).lexically_normal().string();
+  }
+  if (doc.contains("products") && doc["products"].is_object() && doc["products"].contains("file") && doc["products"]["file"].is_string()) {
+    const std::string f = doc["products"]["file"];
+    if (fs::path(f).is_relative()) doc["products"]["file"] = fs::absolute(base / f).lexically_normal().string();
+  }
+}
+
+}  // namespace
+
+std::vector<json> sweep_values(const json& doc, const std::vector<VaryDef>& vary, std::uint64_t seed) {
+  std::mt19937_64 gen(seed);
+  std::vector<json> out;
+  for (const auto& v : vary) {
+    const double u = static_cast<double>(gen() >> 11) * 0x1.0p-53;  // [0, 1), the same on every platform
+    const json::json_pointer p(v.paths.front());
+    const bool as_int = doc.contains(p) && doc.at(p).is_number_integer() && integral(v.lo) && integral(v.hi);
+    if (as_int) {
+      const double span = v.hi - v.lo + 1;
+      out.emplace_back(static_cast<std::int64_t>(v.lo + std::min(std::floor(u * span), span - 1)));
+    } else {
+      out.emplace_back(std::round((v.lo + u * (v.hi - v.lo)) * 1e4) / 1e4);
+    }
+  }
+  return out;
+}
+
+int run_sweep(const SweepOptions& opt) {
+  // the scenario, validated as it is
+  ScenarioDef sc;
+  try {
+    sc = load_scenario_file(opt.scenario);
+  } catch (const hold::InputError& e) {
+    std::fprintf(stderr, "cargotwin sweep: invalid input: %s\n", e.what());
+    return 2;
+  }
+  if (opt.runs < 1) {
+    std::fprintf(stderr, "cargotwin sweep: --runs must be >= 1\n");
+    return 2;
+  }
+  json doc = json::parse(slurp(opt.scenario));
+  for (const auto& v : opt.vary) {
+    try {
+      for (const auto& p : v.paths) check_path(doc, p);
+    } catch (const std::invalid_argument& e) {
+      std::fprintf(stderr, "cargotwin sweep: %s\n", e.what());
+      return 2;
+    }
+  }
+  absolute_paths(doc, fs::path(opt.scenario).parent_path());
+  const std::uint64_t base = opt.base_seed.value_or(sc.seed);
+  const std::string out = opt.out_dir.empty() ? (fs::path("out") / "sweep" / sc.name).string() : opt.out_dir;
+  const fs::path vdir = fs::path(out) / "variants";
+  fs::remove_all(vdir);
+  fs::create_directories(vdir);
+
+  // the variants: written, then validated all before anything runs
+  struct Variant {
+    std::size_t index;
+    std::uint64_t seed;
+    std::string name, file;
+    std::vector<json> values;
+  };
+  std::vector<Variant> vars;
+  const int width = static_cast<int>(std::to_string(opt.runs - 1).size());
+  for (int i = 0; i < opt.runs; ++i) {
+    Variant v;
+    v.index = static_cast<std::size_t>(i);
+    v.seed = base + static_cast<std::uint64_t>(i);
+    char num[32];
+    std::snprintf(num, sizeof num, "%0*d", width, i);
+    v.name = sc.name + "-" + num;
+    v.values = sweep_values(doc, opt.vary, v.seed);
+    json d = doc;
+    std::string said = "sweep variant " + std::to_string(i) + " of " + std::to_string(opt.runs) + " of " + opt.scenario + ": seed " +
+                       std::to_string(v.seed);
+    for (std::size_t k = 0; k < opt.vary.size(); ++k) {
+      for (const auto& p : opt.vary[k].paths) d[json::json_pointer(p)] = v.values[k];
+      said += "; " + opt.vary[k].path + "=" + text_of(v.values[k]);
+    }
+    d["name"] = v.name;
+    d["seed"] = v.seed;
+    d["description"] = said + ". " + sc.description;
+    v.file = (vdir / (v.name + ".json")).string();
+    write_file_atomic(v.file, d.dump(2) + "\n");
+    try {
+      (void)load_scenario_file(v.file);
+    } catch (const hold::InputError& e) {
+      std::fprintf(stderr, "cargotwin sweep: variant %d (%s) is not a valid scenario: %s\n", i, said.c_str(), e.what());
+      return 2;
+    }
+    vars.push_back(std::move(v));
+  }
+
+  // run them as a batch
+  BatchOptions bo;
+  for (const auto& v : vars) bo.paths.push_back(v.file);
+  bo.out_dir = out;
+  bo.jobs = std::max(1, opt.jobs);
+  bo.timeout_s = opt.timeout_s;
+  bo.self = opt.self;
+  bo.progress = true;
+  const int rc = run_batch(bo);
+  if (rc == 2) return 2;
+  const auto summary = nlohmann::json::parse(slurp((fs::path(out) / "summary.json").string()));
+
+  // each variant's result, from the batch summary and its report
+  ordered_json all = ordered_json::array();
+  std::size_t passed = 0;
+  for (std::size_t i = 0; i < vars.size(); ++i) {
+    const auto& v = vars[i];
+    const nlohmann::json& r = summary["runs"][i];
+    ordered_json o;
+    o["index"] = v.index;
+    o["seed"] = v.seed;
+    o["file"] = v.file;
+    o["values"] = ordered_json::object();
+    for (std::size_t k = 0; k < opt.vary.size(); ++k) o["values"][opt.vary[k].path] = v.values[k];
+    o["passed"] = r.value("passed", false);
+    o["exit_code"] = r.value("exit_code", -1);
+    o["sim_time_s"] = r.value("sim_time_s", 0.0);
+    o["wall_time_s"] = r.value("wall_time_s", 0.0);
+    o["end_reason"] = r.value("end_reason", "");
+    o["failed_expectations"] = r.value("failed_expectations", 0);
+    o["invariant_violations"] = r.value("invariant_violations", 0);
+    // why it failed, in one line: the run's problem, the first failed expectation, or violation
+    std::string why = r.value("problem", "");
+    const auto rep = fs::path(out) / r.value("name", v.name) / "report.json";
+    if (why.empty() && !o["passed"].get<bool>() && fs::exists(rep)) {
+      try {
+        const auto report = nlohmann::json::parse(slurp(rep.string()));
+        if (report.contains("failure")) why = report["failure"];
+        for (const auto& e : report["expectations"])
+          if (why.empty() && !e.value("passed", true)) why = e.value("text", "") + ": " + e.value("detail", "");
+        for (const auto& x : report["invariant_violations"])
+          if (why.empty()) why = "invariant: " + x.value("what", "");
+      } catch (const std::exception& e) {
+        why = std::string("unreadable report: ") + e.what();
+      }
+    }
+    if (!why.empty()) o["why"] = why;
+    if (o["passed"].get<bool>()) ++passed;
+    all.push_back(o);
+  }
+  // the worst cases: failed first (index order), then the longest in simulated time
+  std::vector<std::size_t> order(all.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    const bool fa = !all[a]["passed"].get<bool>(), fb = !all[b]["passed"].get<bool>();
+    if (fa != fb) return fa;
+    if (fa) return a < b;
+    return all[a]["sim_time_s"].get<double>() > all[b]["sim_time_s"].get<double>();
+  });
+  const std::size_t nworst = std::min(order.size(), static_cast<std::size_t>(std::max(0, opt.worst)));
+  ordered_json worst = ordered_json::array();
+  for (std::size_t k = 0; k < nworst; ++k) worst.push_back(all[order[k]]);
+
+  const double wall = summary.value("wall_time_s", 0.0);
+  ordered_json sj;
+  sj["scenario"] = sc.name;
+  sj["file"] = opt.scenario;
+  sj["runs"] = vars.size();
+  sj["base_seed"] = base;
+  sj["vary"] = ordered_json::array();
+  for (const auto& v : opt.vary) sj["vary"].push_back({{"path", v.path}, {"lo", v.lo}, {"hi", v.hi}});
+  sj["passed"] = passed;
+  sj["failed"] = vars.size() - passed;
+  sj["pass_rate"] = std::round(1e4 * static_cast<double>(passed) / static_cast<double>(vars.size())) / 1e4;
+  sj["jobs"] = bo.jobs;
+  sj["wall_time_s"] = wall;
+  sj["worst"] = worst;
+  sj["variants"] = all;
+  write_file_atomic((fs::path(out) / "sweep.json").string(), sj.dump(2) + "\n");
+
+  // the table
+  std::printf("\nsweep %s: %zu runs, %zu passed (%.1f%%), %zu failed, %.1f s wall (-j%d); %s/sweep.json\n", sc.name.c_str(), vars.size(),
+              passed, 100.0 * static_cast<double>(passed) / static_cast<double>(vars.size()), vars.size() - passed, wall, bo.jobs,
+              out.c_str());
+  if (nworst) {
+    std::printf("worst cases (failed first, then the longest in simulated time):\n");
+    std::printf("  %5s %8s %-6s %8s %7s", "#", "seed", "result", "sim_s", "wall_s");
+    for (const auto& v : opt.vary) std::printf("  %s", v.path.c_str());
+    std::printf("\n");
+    for (const auto& w : worst) {
+      std::printf("  %5zu %8llu %-6s %8.1f %7.2f", w["index"].get<std::size_t>(), static_cast<unsigned long long>(w["seed"].get<std::uint64_t>()),
+                  w["passed"].get<bool>() ? "passed" : "FAILED", w["sim_time_s"].get<double>(), w["wall_time_s"].get<double>());
+      for (const auto& v : opt.vary) std::printf("  %*s", static_cast<int>(v.path.size()), text_of(w["values"][v.path]).c_str());
+      std::printf("\n");
+      if (w.contains("why")) std::printf("        why: %s\n", w["why"].get<std::string>().c_str());
+      std::printf("        reproduce: cargotwin run %s   (seed %llu)\n", w["file"].get<std::string>().c_str(),
+                  static_cast<unsigned long long>(w["seed"].get<std::uint64_t>()));
+    }
+  }
+  return passed == vars.size() ? 0 : 1;
+}
+
+}  // namespace cargotwin::scenarios
