@@ -99,6 +99,11 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   }
   write_outputs(sc, r, out);
   const auto pictures = media->finish(sc, r);
+  if (!pictures.empty()) {
+    // the report points at the pictures (and at the evidence of a failure)
+    r.media = pictures;
+    write_file_atomic((fs::path(out) / "report.json").string(), report_json(sc, r));
+  }
   for (const auto& w : media->warnings()) std::cerr << "cargotwin: warning: " << w << "\n";
   if (!quiet) {
     std::printf("%s: %s  (%s at t=%.1f s, %.2f s wall, %.0fx real time)\n", sc.name.c_str(), r.passed ? "PASSED" : "FAILED",

@@ -682,6 +682,14 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
   for (const auto& v : rec.incidents) j["incidents"].push_back({{"t", v.t}, {"what", v.what}});
   j["warnings"] = r.warnings;
   j["state_hash"] = r.state_hash;
+  if (!r.media.empty()) {
+    j["media"] = r.media;
+    // where to look first when it failed: the frames before the first failure
+    std::vector<std::string> ev;
+    for (const auto& m : r.media)
+      if (m.rfind("evidence/", 0) == 0) ev.push_back(m);
+    j["evidence"] = ev;
+  }
   // the manifest: what produced this run
   j["manifest"] = {{"version", "0.1.0"}, {"scenario_sha256", sha256_hex(sc.source_text)}, {"physics_hz", sc.config.physics_hz}};
   return j.dump(2) + "\n";

@@ -54,6 +54,7 @@ struct RunResult {
   double wall_time_s = 0;
   std::uint64_t steps = 0;
   std::vector<std::string> warnings;
+  std::vector<std::string> media;  // pictures and videos written for this run (relative to its folder)
   int fixture_contacts = 0;   // physics steps with the robot touching a wall, block or bay
 };
 
