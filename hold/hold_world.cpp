@@ -202,18 +202,27 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
   if (!clamp_) return;
   const double x = world_->servo_position(*clamp_, 0), y = world_->servo_position(*clamp_, 1);
   const double limit_s = 2.0 * reach / p.gripper_speed_m_s + 3.0;
-  // held (an alarm): a stroke in progress stops where it is, the clamp keeps the container; on the
-  // release of the hold it goes on towards its end, and the time held does not count as jamming
+  // the stroke's speed profile: up to full speed, slowing down near the end of the stroke, and to a
+  // stop while held (an alarm: the stroke stops where it is, the clamp keeps the container, and it
+  // goes on after the hold); the speed changes by at most stroke_accel, so the container never
+  // slams into the end of the stroke or stops dead, which jolted the braked chassis
   const bool stroke = gripper_state_ == sim::GripperState::taking || gripper_state_ == sim::GripperState::releasing;
-  if (stroke && cmd.gripper_hold && !gripper_held_) {
-    gripper_held_ = true;
-    held_since_ = t;
-    world_->set_servo(*clamp_, 0, x, p.gripper_speed_m_s, p.gripper_max_force_n);
-  } else if (gripper_held_ && (!cmd.gripper_hold || !stroke)) {
+  if (stroke) {
+    constexpr double stroke_accel = 1.0;  // m/s^2
+    constexpr double approach = 3.0;      // 1/s: speed = approach * distance left, near the end
+    constexpr double v_min = 0.01;        // m/s: the last millimetres are still covered
+    const double dt = world_->dt();
+    const double end = gripper_state_ == sim::GripperState::taking ? 0.0 : reach;
+    const bool held = cmd.gripper_hold;
+    if (held && !gripper_held_) held_since_ = t;
+    if (!held && gripper_held_) gripper_t0_ += t - held_since_;  // time held is not jamming time
+    gripper_held_ = held;
+    const double want = held ? 0.0 : std::min(p.gripper_speed_m_s, approach * std::abs(end - x) + v_min);
+    stroke_v_ += std::clamp(want - stroke_v_, -stroke_accel * dt, stroke_accel * dt);
+    world_->set_servo(*clamp_, 0, end, std::max(stroke_v_, 0.0), p.gripper_max_force_n);
+  } else {
     gripper_held_ = false;
-    gripper_t0_ += t - held_since_;
-    if (stroke)
-      world_->set_servo(*clamp_, 0, gripper_state_ == sim::GripperState::taking ? 0.0 : reach, p.gripper_speed_m_s, p.gripper_max_force_n);
+    stroke_v_ = 0;
   }
   if (gripper_held_) return;
   if (gripper_state_ == sim::GripperState::taking) {

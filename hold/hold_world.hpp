@@ -129,6 +129,7 @@ class HoldWorld {
   double gripper_t0_ = 0;
   bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
   double held_since_ = 0;
+  double stroke_v_ = 0;         // the clamp servo's current speed along the stroke, m/s
   // sonar
   SonarFault sonar_fault_ = SonarFault::none;
   double sonar_sigma_fault_ = 0;

@@ -163,16 +163,16 @@ void BasicRobot::on_message(const sim::Message& m, sim::Bus& bus) {
   if (m.type == sim::MsgType::event) {
     if (m.id == "alarm") {
       halted_ = true;
-      // the running command ends at once; the robot brakes under control (the drives ramp the
-      // speed down within their means, then the holding brake closes): slamming the holding brake
-      // at full speed locks the wheels and the chassis springs back
+      // the running command ends at once; a controlled stop: the drives ramp the speed down within
+      // their means, and the holding brake closes once the ramp is down. (Slamming the holding
+      // brake at full speed locked the wheels and the chassis sprang back.)
       const double v = v_cmd_, w = w_cmd_;
       const bool running = mode_ != Mode::idle;
       if (running) finish(false, "alarm", bus);
       halt();
       v_cmd_ = v;
       w_cmd_ = w;
-      stopping_ = std::abs(v) > 1e-6 || std::abs(w) > 1e-6;
+      stopping_ = running || std::abs(v) > 1e-6 || std::abs(w) > 1e-6;  // a parked robot stays braked
     }
     return;
   }
@@ -435,6 +435,7 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
                                                : v_cmd_ + dv;
   w_cmd_ += std::clamp(w_des - w_cmd_, -cfg_.alpha_rad_s2 * dt, cfg_.alpha_rad_s2 * dt);
   if (!prims_.empty()) stopping_ = false;
+  // the ramp is down: the holding brake closes
   if (stopping_ && std::abs(v_cmd_) < 1e-3 && std::abs(w_cmd_) < 1e-3) stopping_ = false;
   if (prims_.empty() && !stopping_) {
     v_cmd_ = 0;

@@ -14,8 +14,8 @@
 //   request  engage: engage(OWNER,STEPTIME) -> reply engagedone: engagedone(OWNER) | engagerefused: engagerefused(OWNER)
 //   dispatch disengage: disengage(OWNER)
 //   event    alarm(X)                    halts at once: the running command ends failed, the speed is ramped
-//                                        down at the drives' braking rate (1.5 a_dec, yaw at alpha) and
-//                                        the holding brake closes when it is down
+//                                        down at the drives' braking rate (1.5 a_dec, yaw at alpha), and
+//                                        the holding brake closes once the ramp is down
 // PLANDONE / PLANTODO are move strings over w (one cell), l, r (90-deg turns); "n" when empty.
 // A blocked cell ahead: the robot waits up to obstacle_wait_s for it to clear, then fails.
 // A drive that does not follow its set point (a stalled motor, the chassis pressed against
