@@ -37,7 +37,7 @@ struct RobotParams {
   double motor_noload_speed_rad_s = 12;  // 0.9 m/s at the tyre
   double brake_torque_nm = 60;         // the fail-safe holding brake of each wheel
   double brake_stiffness = 600;        // N*m/rad about the angle where it engaged
-  double brake_damping = 20;           // N*m per rad/s
+  double brake_damping = 60;           // N*m per rad/s (20 let a braked 500 kg robot ring at 1-2 cm/s)
   double drive_kp = 30;                  // wheel-speed loop, N*m per rad/s
   double drive_ki = 90;                  // N*m per rad
   // wheel encoders
@@ -54,7 +54,9 @@ struct RobotParams {
   // the gripper: a 2-axis servo clamp that slides a container along the deck's rollers
   double gripper_reach_m = 0.5;        // from the deck centre to the cell in front (one cell)
   double gripper_speed_m_s = 0.25;
-  double gripper_max_force_n = 250;   // 2.5x what 500 kg needs on the rollers, far below the braked wheels' grip
+  // holds 500 kg through the hardest stop (1.5 a_dec = 0.675 m/s^2 needs 340 N; at 250 N a heavy
+  // container slid in the clamp and jolted the braked robot), a third of the braked wheels' grip
+  double gripper_max_force_n = 450;
 };
 
 }  // namespace cargotwin::robot

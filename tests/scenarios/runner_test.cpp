@@ -142,10 +142,10 @@ TEST_CASE("batch: runs in parallel, a killed run is a failed case, the batch goe
   const auto dir = scratch("batch");
   write(dir, "a.json", one_load("a", R"({ "request": "r1", "outcome": "loaded" })"));
   write(dir, "b.json", one_load("b", R"({ "request": "r1", "outcome": "rejected" })"));
-  // a long one that the wall-clock limit kills
+  // a long one that the wall-clock limit kills (the limit leaves the short ones room on a loaded machine)
   write(dir, "c.json", R"({ "name": "c", "duration_s": 100000, "stop_when_idle": false, "layout": "tf25", "products": [], "timeline": [], "expect": [] })");
   const auto out = dir / "out";
-  CHECK(sh(bin + " batch " + dir.string() + " -j2 --timeout 2 --out " + out.string() + " --junit " + (dir / "merged.xml").string() +
+  CHECK(sh(bin + " batch " + dir.string() + " -j2 --timeout 12 --out " + out.string() + " --junit " + (dir / "merged.xml").string() +
            " 2> /dev/null > /dev/null") == 1);
   const auto sum = nlohmann::json::parse(slurp(out / "summary.json"));
   CHECK(sum["total"] == 3);
