@@ -76,97 +76,148 @@ struct TimedEnd {
 
 }  // namespace
 
-RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
-  const auto wall0 = std::chrono::steady_clock::now();
+// the run's state: everything that changes while the twin runs, and the steps of the loop
+struct Run::Impl {
+  ScenarioDef sc;
+  RunOptions opt;
+  std::chrono::steady_clock::time_point wall0 = std::chrono::steady_clock::now();
   RunResult res;
-  res.seed = opt.seed.value_or(sc.seed);
-  RunRecord& rec = res.record;
-  const auto& cfg = sc.config;
+  const ConfigDef& cfg;
 
-  // the world
-  hold::HoldWorldConfig hc;
-  hc.layout = sc.layout;
-  hc.floor_friction = cfg.floor_friction;
-  hc.dfree_cm = cfg.dfree_cm;
-  hc.sonar_hz = cfg.sonar_hz;
-  hc.physics_hz = cfg.physics_hz;
-  hc.seed = res.seed;
-  hold::HoldWorld hw(hc);
-
-  // the controller: the built-in cargo logic, or a library
+  std::unique_ptr<hold::HoldWorld> hw_owned;
+  hold::HoldWorld& hw;
   sim::Bus bus;
   std::unique_ptr<sim::Controller> ctl;
   hold::CargoController* cargo = nullptr;
-  nlohmann::json ccfg;
-  ccfg["layout"] = sc.raw.contains("layout") && sc.raw["layout"].is_object() ? sc.raw["layout"] : nlohmann::json::parse(hold::tf25_json());
-  if (!(sc.raw.contains("layout") && sc.raw["layout"].is_object())) {
-    // a built-in or file layout: hand the controller the same layout as a document
-    nlohmann::json L;
-    L["name"] = sc.layout.name;
-    L["cell_m"] = sc.layout.cell_m;
-    L["map"] = sc.layout.map;
-    L["home"] = {{"cell", {sc.layout.home.x, sc.layout.home.y}}, {"facing", hold::to_string(sc.layout.home_facing)}};
-    L["ioport"] = {{"cell", {sc.layout.ioport_cell.x, sc.layout.ioport_cell.y}},
-                   {"pickup", {sc.layout.ioport_pickup.x, sc.layout.ioport_pickup.y}},
-                   {"facing", hold::to_string(sc.layout.ioport_facing)}};
-    L["slots"] = nlohmann::json::array();
-    for (const auto& s : sc.layout.slots) {
-      nlohmann::json js{{"name", s.name}, {"cell", {s.cell.x, s.cell.y}}};
-      if (s.permanently_full) js["permanently_full"] = true;
-      if (s.pose) {
-        js["pose"] = {s.pose->x, s.pose->y};
-        js["facing"] = hold::to_string(s.facing);
-      }
-      L["slots"].push_back(js);
-    }
-    ccfg["layout"] = L;
-  }
-  ccfg["max_load_kg"] = cfg.max_load_kg;
-  ccfg["dfree_cm"] = cfg.dfree_cm;
-  ccfg["product_timeout_s"] = cfg.product_timeout_s;
-  ccfg["controller_hz"] = cfg.controller_hz;
-  ccfg["products"] = nlohmann::json::array();
-  for (const auto& p : sc.products) ccfg["products"].push_back(to_json(p));
-  if (opt.controller_path.empty()) {
-    hold::register_cargo_controller();
-    ctl = sim::make_controller("cargo");
-    cargo = static_cast<hold::CargoController*>(ctl.get());
-  } else {
-    ctl = sim::load_controller_library(opt.controller_path, "cargoservice");
-  }
-  ctl->configure(ccfg);
   Client client;
-  bus.attach(&client);
-  ctl->start(bus);
 
   // the runner's own view of the catalog (a delivered container weighs what its product weighs)
   std::map<int, double> weight_of;
-  for (const auto& p : sc.products) weight_of[p.pid] = p.weight;
-
-  // timeline
+  // timeline; actions injected while it runs live in `live` (stable addresses) and join `pend`
   std::vector<Pending> pend;
-  for (const auto& a : sc.timeline) pend.push_back({&a});
+  std::deque<ActionDef> live;
   std::vector<TimedEnd> ends;
   std::map<std::uint64_t, std::string> request_ids;  // load_product seq -> action id
   std::vector<std::uint64_t> request_order;
   int anonymous = 0;
   std::size_t log_seen = 0;
 
-  const double dt = 1.0 / cfg.physics_hz;
-  const int per_tick = std::max(1, static_cast<int>(std::lround(cfg.physics_hz / cfg.controller_hz)));
-  const double ctl_dt = per_tick * dt;
-  const auto total_steps = static_cast<std::uint64_t>(std::ceil(sc.duration_s / dt - 1e-9));
-  const double trace_dt = 1.0 / cfg.trace_hz;
+  double dt = 0;
+  int per_tick = 1;
+  std::uint64_t total_steps = 0;
+  double trace_dt = 0;
   double next_trace = 0;
   double next_frame = 0;
   double next_progress = 0;
-  const bool tty = opt.progress && isatty(STDERR_FILENO);
+  bool tty = false;
 
   sim::Commands cmd;
   sim::SensorView view;
   double idle_since = -1;
 
-  auto hud = [&]() {
+  // a push_robot fired: from then on a container knocked off or tipped over is the scenario's doing,
+  // and so is the robot touching a fixture within push_grace_s of the latest push
+  bool pushed = false;
+  double last_push_t = 0;
+  static constexpr double push_grace_s = 2.0;
+  struct Contacts {
+    int steps = 0;
+    double t = 0;       // the first one, s
+    std::string what;   // what it touched then
+  };
+  Contacts own_contacts, pushed_contacts;
+  int contacts_seen = 0;
+
+  std::vector<sim::Message> hold_changes;
+  std::map<std::string, int> violation_count;
+  double W = 0, H = 0;
+  std::set<int> reported;  // containers already listed as incidents
+  // SLOT5 (permanently full) never assigned: watched on the log
+  std::vector<std::string> full_slots;
+
+  std::string end_reason = "duration";
+  std::uint64_t step = 0;
+  bool done = false;
+  bool finished = false;
+
+  static std::unique_ptr<hold::HoldWorld> make_world(const ScenarioDef& sc, std::uint64_t seed) {
+    hold::HoldWorldConfig hc;
+    hc.layout = sc.layout;
+    hc.floor_friction = sc.config.floor_friction;
+    hc.dfree_cm = sc.config.dfree_cm;
+    hc.sonar_hz = sc.config.sonar_hz;
+    hc.physics_hz = sc.config.physics_hz;
+    hc.seed = seed;
+    return std::make_unique<hold::HoldWorld>(hc);
+  }
+
+  Impl(const ScenarioDef& scenario, const RunOptions& options)
+      : sc(scenario), opt(options), cfg(sc.config), hw_owned(make_world(sc, opt.seed.value_or(sc.seed))), hw(*hw_owned) {
+    res.seed = opt.seed.value_or(sc.seed);
+
+    // the controller: the built-in cargo logic, or a library
+    nlohmann::json ccfg;
+    ccfg["layout"] = sc.raw.contains("layout") && sc.raw["layout"].is_object() ? sc.raw["layout"] : nlohmann::json::parse(hold::tf25_json());
+    if (!(sc.raw.contains("layout") && sc.raw["layout"].is_object())) {
+      // a built-in or file layout: hand the controller the same layout as a document
+      nlohmann::json L;
+      L["name"] = sc.layout.name;
+      L["cell_m"] = sc.layout.cell_m;
+      L["map"] = sc.layout.map;
+      L["home"] = {{"cell", {sc.layout.home.x, sc.layout.home.y}}, {"facing", hold::to_string(sc.layout.home_facing)}};
+      L["ioport"] = {{"cell", {sc.layout.ioport_cell.x, sc.layout.ioport_cell.y}},
+                     {"pickup", {sc.layout.ioport_pickup.x, sc.layout.ioport_pickup.y}},
+                     {"facing", hold::to_string(sc.layout.ioport_facing)}};
+      L["slots"] = nlohmann::json::array();
+      for (const auto& s : sc.layout.slots) {
+        nlohmann::json js{{"name", s.name}, {"cell", {s.cell.x, s.cell.y}}};
+        if (s.permanently_full) js["permanently_full"] = true;
+        if (s.pose) {
+          js["pose"] = {s.pose->x, s.pose->y};
+          js["facing"] = hold::to_string(s.facing);
+        }
+        L["slots"].push_back(js);
+      }
+      ccfg["layout"] = L;
+    }
+    ccfg["max_load_kg"] = cfg.max_load_kg;
+    ccfg["dfree_cm"] = cfg.dfree_cm;
+    ccfg["product_timeout_s"] = cfg.product_timeout_s;
+    ccfg["controller_hz"] = cfg.controller_hz;
+    ccfg["products"] = nlohmann::json::array();
+    for (const auto& p : sc.products) ccfg["products"].push_back(to_json(p));
+    if (opt.controller_path.empty()) {
+      hold::register_cargo_controller();
+      ctl = sim::make_controller("cargo");
+      cargo = static_cast<hold::CargoController*>(ctl.get());
+    } else {
+      ctl = sim::load_controller_library(opt.controller_path, "cargoservice");
+    }
+    ctl->configure(ccfg);
+    bus.attach(&client);
+    ctl->start(bus);
+
+    for (const auto& p : sc.products) weight_of[p.pid] = p.weight;
+    for (const auto& a : sc.timeline) pend.push_back({&a});
+
+    dt = 1.0 / cfg.physics_hz;
+    per_tick = std::max(1, static_cast<int>(std::lround(cfg.physics_hz / cfg.controller_hz)));
+    total_steps = static_cast<std::uint64_t>(std::ceil(sc.duration_s / dt - 1e-9));
+    trace_dt = 1.0 / cfg.trace_hz;
+    tty = opt.progress && isatty(STDERR_FILENO);
+
+    // snapshot hooks: each logged message that changes the hold
+    if (opt.on_hold_change)
+      bus.on_log([this](const sim::Message& m) {
+        if (changes_hold(m.id)) hold_changes.push_back(m);
+      });
+    W = sc.layout.cols * sc.layout.cell_m;
+    H = sc.layout.rows * sc.layout.cell_m;
+    for (const auto& s : sc.layout.slots)
+      if (s.permanently_full) full_slots.push_back(s.name);
+  }
+
+  sim::Hud hud() const {
     sim::Hud h;
     h.t = bus.now();
     h.scenario = sc.name;
@@ -188,25 +239,14 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     for (std::size_t i = log.size() > 6 ? log.size() - 6 : 0; i < log.size(); ++i)
       h.last_messages.push_back(std::to_string(log[i].t).substr(0, 6) + " " + log[i].id + "(" + payload_inside(log[i].payload) + ")");
     return h;
-  };
-
-  // a push_robot fired: from then on a container knocked off or tipped over is the scenario's doing,
-  // and so is the robot touching a fixture within push_grace_s of the latest push
-  bool pushed = false;
-  double last_push_t = 0;
-  constexpr double push_grace_s = 2.0;
-  struct Contacts {
-    int steps = 0;
-    double t = 0;       // the first one, s
-    std::string what;   // what it touched then
-  };
-  Contacts own_contacts, pushed_contacts;
-  int contacts_seen = 0;
+  }
 
   // fires one action now
-  auto fire = [&](const ActionDef& a, double t) {
+  void fire(const ActionDef& a, double t) {
+    auto& rec = res.record;
     // on the log's clock (rounded like every logged time), so a message of the same tick is not before it
     if (!a.id.empty()) rec.action_times[a.id] = tr6(t);
+    hold::HoldWorld* w = &hw;  // the timed ends hold the world by pointer: it outlives them
     switch (a.kind) {
       case ActionKind::request_load: {
         const auto seq = bus.request("load_product", "client", "cargoservice", "product(" + std::to_string(a.pid.value_or(0)) + ")");
@@ -246,13 +286,13 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
                                    : a.mode == SonarFaultMode::noise     ? hold::SonarFault::noise
                                                                          : hold::SonarFault::silent;
         hw.set_sonar_fault(f, a.sigma_cm);
-        if (a.duration_s) ends.push_back({t + *a.duration_s, [&hw] { hw.set_sonar_fault(hold::SonarFault::none, 0); }});
+        if (a.duration_s) ends.push_back({t + *a.duration_s, [w] { w->set_sonar_fault(hold::SonarFault::none, 0); }});
         break;
       }
       case ActionKind::block_cell: {
         const robot::GridCell c{a.cell.x, a.cell.y};
         hw.block_cell(c, true);
-        if (a.duration_s) ends.push_back({t + *a.duration_s, [&hw, c] { hw.block_cell(c, false); }});
+        if (a.duration_s) ends.push_back({t + *a.duration_s, [w, c] { w->block_cell(c, false); }});
         break;
       }
       case ActionKind::wheel_slip:
@@ -260,16 +300,16 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
         std::vector<robot::Wheel> ws;
         if (a.wheel != Wheel::right) ws.push_back(robot::Wheel::left);
         if (a.wheel != Wheel::left) ws.push_back(robot::Wheel::right);
-        for (auto w : ws) {
-          if (a.kind == ActionKind::wheel_slip) hw.robot().set_wheel_friction(w, a.friction);
-          else hw.robot().set_torque_scale(w, a.torque_scale);
+        for (auto wh : ws) {
+          if (a.kind == ActionKind::wheel_slip) hw.robot().set_wheel_friction(wh, a.friction);
+          else hw.robot().set_torque_scale(wh, a.torque_scale);
         }
         if (a.duration_s) {
           const bool slip = a.kind == ActionKind::wheel_slip;
-          ends.push_back({t + *a.duration_s, [&hw, ws, slip] {
-                            for (auto w : ws) {
-                              if (slip) hw.robot().restore_wheel_friction(w);
-                              else hw.robot().set_torque_scale(w, 1.0);
+          ends.push_back({t + *a.duration_s, [w, ws, slip] {
+                            for (auto wh : ws) {
+                              if (slip) w->robot().restore_wheel_friction(wh);
+                              else w->robot().set_torque_scale(wh, 1.0);
                             }
                           }});
         }
@@ -292,37 +332,28 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
         if (cargo) {
           cargo->productservice().set_outage(true);
           const double d = a.duration_s.value_or(sc.duration_s);
-          ends.push_back({t + d, [cargo] { cargo->productservice().set_outage(false); }});
+          auto* c = cargo;
+          ends.push_back({t + d, [c] { c->productservice().set_outage(false); }});
         } else {
           res.warnings.push_back("productservice_outage needs the built-in controller: ignored");
         }
         break;
     }
-  };
-
-  // snapshot hooks: each logged message that changes the hold
-  std::vector<sim::Message> hold_changes;
-  if (opt.on_hold_change)
-    bus.on_log([&](const sim::Message& m) {
-      if (changes_hold(m.id)) hold_changes.push_back(m);
-    });
+  }
 
   // invariants (SPEC.md §5), checked at every physics step
-  std::map<std::string, int> violation_count;
-  auto violate = [&](double t, const std::string& what) {
-    if (++violation_count[what.substr(0, what.find(':'))] <= 3) rec.violations.push_back({tr6(t), what});
-  };
-  const double W = sc.layout.cols * sc.layout.cell_m, H = sc.layout.rows * sc.layout.cell_m;
+  void violate(double t, const std::string& what) {
+    if (++violation_count[what.substr(0, what.find(':'))] <= 3) res.record.violations.push_back({tr6(t), what});
+  }
   // a body this far outside the hold's walls (m), or below the floor / above the walls, escaped
-  constexpr double escape_m = 0.5;
-  auto escaped = [&](const sim::Vec3& p) {
+  static constexpr double escape_m = 0.5;
+  bool escaped(const sim::Vec3& p) const {
     return p[0] < -escape_m || p[1] < -escape_m || p[0] > W + escape_m || p[1] > H + escape_m || p[2] < -escape_m || p[2] > 2.0;
-  };
-  std::set<int> reported;  // containers already listed as incidents
-  auto incident = [&](double t, int pid, const std::string& what) {
-    if (reported.insert(pid).second) rec.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
-  };
-  auto check_invariants = [&](double t) {
+  }
+  void incident(double t, int pid, const std::string& what) {
+    if (reported.insert(pid).second) res.record.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
+  }
+  bool check_invariants(double t) {
     const auto tr = hw.robot().truth();
     const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps) || !std::isfinite(tr.yaw_rad) ||
@@ -390,13 +421,9 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
         if (n > 1) violate(t, "slot_reserved_twice: " + s);
     }
     return true;
-  };
-  // SLOT5 (permanently full) never assigned: watched on the log
-  std::vector<std::string> full_slots;
-  for (const auto& s : sc.layout.slots)
-    if (s.permanently_full) full_slots.push_back(s.name);
+  }
 
-  auto sample = [&](double t) {
+  TraceSample sample(double t) const {
     const auto tr = hw.robot().truth();
     TraceSample s;
     s.t = tr6(t);
@@ -411,11 +438,12 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     s.sonar_cm = hw.last_sonar_cm();
     s.led = cmd.led_on;
     return s;
-  };
+  }
 
-  std::string end_reason = "duration";
-  std::uint64_t step = 0;
-  for (; step <= total_steps; ++step) {
+  // one iteration of the loop: on a controller tick the timeline, the controller and the bus; then
+  // the invariants, the trace and one physics step. False once the run has ended.
+  bool step_once() {
+    if (done) return false;
     const double t = static_cast<double>(step) * dt;
     if (step % static_cast<std::uint64_t>(per_tick) == 0) {
       bus.set_now(t);
@@ -452,7 +480,7 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       hw.sense(view);
       ctl->step(view, cmd, bus);
       bus.deliver();
-      rec.samples.push_back(sample(t));
+      if (opt.record_samples) res.record.samples.push_back(sample(t));
       // hold-changing messages: hand the scene to the snapshot hook
       if (opt.on_hold_change && !hold_changes.empty()) {
         const auto scene = hw.scene(hud());
@@ -479,7 +507,8 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
           if (idle_since < 0) idle_since = t;
           if (t - idle_since >= 1.0) {
             end_reason = "idle";
-            break;
+            done = true;
+            return false;
           }
         } else {
           idle_since = -1;
@@ -495,25 +524,31 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       if (opt.interrupt && opt.interrupt->load()) {
         res.interrupted = true;
         end_reason = "interrupted";
-        break;
+        done = true;
+        return false;
       }
       if (opt.wall_limit_s > 0 &&
           std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count() > opt.wall_limit_s) {
         res.failure = "wall-clock limit of " + std::to_string(opt.wall_limit_s) + " s reached at t=" + std::to_string(t);
         end_reason = "wall_limit";
-        break;
+        done = true;
+        return false;
       }
     }
     // the invariants hold at every physics step
     if (!check_invariants(t)) {
       end_reason = "failed";
-      break;
+      done = true;
+      return false;
     }
     if (t + 1e-9 >= next_trace) {
       next_trace += trace_dt;
-      rec.trace.push_back(sample(t));
+      if (opt.record_samples) res.record.trace.push_back(sample(t));
     }
-    if (step == total_steps) break;
+    if (step == total_steps) {
+      done = true;
+      return false;
+    }
     hw.physics_step(cmd);
     // contacts: the robot's own doing, or within push_grace_s of a shove (the scenario's doing)
     if (hw.fixture_contacts() > contacts_seen) {
@@ -527,81 +562,121 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       contacts_seen = hw.fixture_contacts();
     }
     cmd.gripper = sim::GripperCommand::none;
+    ++step;
+    return true;
   }
-  if (tty) std::fprintf(stderr, "\n");
-  (void)ctl_dt;
 
-  // the record
-  rec.sim_time_s = tr6(hw.world().time());
-  rec.end_reason = end_reason;
-  rec.log = bus.log();
-  for (auto& m : rec.log) m.t = tr6(m.t);
-  if (cargo) {
-    for (const auto& r : cargo->cargoservice().requests()) {
-      RequestRecord q;
-      auto it = request_ids.find(r.seq);
-      q.id = it != request_ids.end() ? it->second : "seq" + std::to_string(r.seq);
-      q.pid = r.pid;
-      q.outcome = r.outcome;
-      q.reason = r.outcome == "pending" ? r.waiting : r.reason;
-      q.slot = r.slot;
-      q.t_request = tr6(r.t_request);
-      q.t_decided = r.t_decided < 0 ? -1 : tr6(r.t_decided);
-      q.t_done = r.t_done < 0 ? -1 : tr6(r.t_done);
-      rec.requests.push_back(q);
-    }
-  }
-  // every request ends as exactly one outcome (or pending with what it waits for)
-  for (const auto& q : rec.requests)
-    if (q.outcome == "pending" && q.reason.empty()) violate(rec.sim_time_s, "request_dropped: request " + q.id + " is pending with nothing to wait for");
-  // the final state, from ground truth
-  auto& fin = rec.final;
-  for (const auto& s : sc.layout.slots)
-    if (!s.permanently_full) fin.slots[s.name] = std::nullopt;
-  for (const auto& k : hw.containers()) {
-    const auto pl = hw.place(k);
-    if (k.present && pl.where == hold::ContainerPlace::in_slot) {
-      fin.slots[pl.slot_name] = k.pid;
-      fin.load_kg += k.mass_kg;
-    }
-  }
-  fin.led = cmd.led_on;
-  if (const int i = hw.container_at_ioport(); i >= 0) fin.ioport = hw.containers()[static_cast<std::size_t>(i)].pid;
-  for (const auto& k : hw.containers())
-    if (k.present && hw.place(k).where == hold::ContainerPlace::robot) fin.carrying = k.pid;
-  const auto tr = hw.robot().truth();
-  fin.x_m = tr.x_m;
-  fin.y_m = tr.y_m;
-  fin.yaw_deg = tr.yaw_rad * 180.0 / pi;
-  fin.cell_x = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m));
-  fin.cell_y = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
-  const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
-  fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
-  res.fixture_contacts = hw.fixture_contacts();
-  if (own_contacts.steps > 0)
-    rec.violations.push_back({own_contacts.t, "robot_contact: the robot touched a wall, block or slot box during " +
-                                                  std::to_string(own_contacts.steps) + " physics steps, first at t=" +
-                                                  std::to_string(own_contacts.t) + " (" + own_contacts.what + ")"});
-  if (pushed_contacts.steps > 0)
-    rec.incidents.push_back({pushed_contacts.t, "robot_contact: the robot was shoved against a wall, block or slot box (" +
-                                                    pushed_contacts.what + "), " + std::to_string(pushed_contacts.steps) +
-                                                    " physics steps within " + std::to_string(push_grace_s) +
-                                                    " s of a push_robot: reported, not a violation"});
+  // the record, the expectations and the hash of the state where the run stands
+  RunResult finish() {
+    RunRecord& rec = res.record;
+    if (tty) std::fprintf(stderr, "\n");
 
-  for (const auto& v : rec.incidents) res.warnings.push_back("incident at t=" + std::to_string(v.t) + ": " + v.what);
-  res.expectations = evaluate_all(sc.expect, rec);
-  res.passed = res.failure.empty() && !res.interrupted && rec.violations.empty();
-  for (const auto& e : res.expectations) res.passed = res.passed && e.passed;
-  // the final hash: every body's exact state, and the logical hold
-  std::uint64_t h = hw.world().state_hash();
-  std::string logical;
-  for (const auto& [k, v] : fin.slots) logical += k + "=" + (v ? std::to_string(*v) : "-") + ";";
-  logical += "led=" + std::to_string(fin.led) + ";msgs=" + std::to_string(rec.log.size());
-  h = fnv(h, logical);
-  res.state_hash = hex64(h);
-  res.steps = step;
-  res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  return res;
+    // the record
+    rec.sim_time_s = tr6(hw.world().time());
+    rec.end_reason = end_reason;
+    rec.log = bus.log();
+    for (auto& m : rec.log) m.t = tr6(m.t);
+    if (cargo) {
+      for (const auto& r : cargo->cargoservice().requests()) {
+        RequestRecord q;
+        auto it = request_ids.find(r.seq);
+        q.id = it != request_ids.end() ? it->second : "seq" + std::to_string(r.seq);
+        q.pid = r.pid;
+        q.outcome = r.outcome;
+        q.reason = r.outcome == "pending" ? r.waiting : r.reason;
+        q.slot = r.slot;
+        q.t_request = tr6(r.t_request);
+        q.t_decided = r.t_decided < 0 ? -1 : tr6(r.t_decided);
+        q.t_done = r.t_done < 0 ? -1 : tr6(r.t_done);
+        rec.requests.push_back(q);
+      }
+    }
+    // every request ends as exactly one outcome (or pending with what it waits for)
+    for (const auto& q : rec.requests)
+      if (q.outcome == "pending" && q.reason.empty()) violate(rec.sim_time_s, "request_dropped: request " + q.id + " is pending with nothing to wait for");
+    // the final state, from ground truth
+    auto& fin = rec.final;
+    for (const auto& s : sc.layout.slots)
+      if (!s.permanently_full) fin.slots[s.name] = std::nullopt;
+    for (const auto& k : hw.containers()) {
+      const auto pl = hw.place(k);
+      if (k.present && pl.where == hold::ContainerPlace::in_slot) {
+        fin.slots[pl.slot_name] = k.pid;
+        fin.load_kg += k.mass_kg;
+      }
+    }
+    fin.led = cmd.led_on;
+    if (const int i = hw.container_at_ioport(); i >= 0) fin.ioport = hw.containers()[static_cast<std::size_t>(i)].pid;
+    for (const auto& k : hw.containers())
+      if (k.present && hw.place(k).where == hold::ContainerPlace::robot) fin.carrying = k.pid;
+    const auto tr = hw.robot().truth();
+    fin.x_m = tr.x_m;
+    fin.y_m = tr.y_m;
+    fin.yaw_deg = tr.yaw_rad * 180.0 / pi;
+    fin.cell_x = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m));
+    fin.cell_y = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+    const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
+    fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
+    res.fixture_contacts = hw.fixture_contacts();
+    if (own_contacts.steps > 0)
+      rec.violations.push_back({own_contacts.t, "robot_contact: the robot touched a wall, block or slot box during " +
+                                                    std::to_string(own_contacts.steps) + " physics steps, first at t=" +
+                                                    std::to_string(own_contacts.t) + " (" + own_contacts.what + ")"});
+    if (pushed_contacts.steps > 0)
+      rec.incidents.push_back({pushed_contacts.t, "robot_contact: the robot was shoved against a wall, block or slot box (" +
+                                                      pushed_contacts.what + "), " + std::to_string(pushed_contacts.steps) +
+                                                      " physics steps within " + std::to_string(push_grace_s) +
+                                                      " s of a push_robot: reported, not a violation"});
+
+    for (const auto& v : rec.incidents) res.warnings.push_back("incident at t=" + std::to_string(v.t) + ": " + v.what);
+    res.expectations = evaluate_all(sc.expect, rec);
+    res.passed = res.failure.empty() && !res.interrupted && rec.violations.empty();
+    for (const auto& e : res.expectations) res.passed = res.passed && e.passed;
+    // the final hash: every body's exact state, and the logical hold
+    std::uint64_t h = hw.world().state_hash();
+    std::string logical;
+    for (const auto& [k, v] : fin.slots) logical += k + "=" + (v ? std::to_string(*v) : "-") + ";";
+    logical += "led=" + std::to_string(fin.led) + ";msgs=" + std::to_string(rec.log.size());
+    h = fnv(h, logical);
+    res.state_hash = hex64(h);
+    res.steps = step;
+    res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    finished = true;
+    return std::move(res);
+  }
+};
+
+Run::Run(const ScenarioDef& sc, const RunOptions& opt) : impl_(std::make_unique<Impl>(sc, opt)) {}
+Run::~Run() = default;
+bool Run::step() { return impl_->step_once(); }
+bool Run::done() const { return impl_->done; }
+double Run::time() const { return static_cast<double>(impl_->step) * impl_->dt; }
+void Run::inject(ActionDef a) {
+  if (impl_->finished) throw std::logic_error("Run::inject after finish()");
+  // fires at the next controller tick, through the timeline like every action of the scenario
+  a.at_s = time();
+  a.on.clear();
+  impl_->live.push_back(std::move(a));
+  impl_->pend.push_back({&impl_->live.back()});
+}
+sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }
+const ScenarioDef& Run::scenario() const { return impl_->sc; }
+const sim::Bus& Run::bus() const { return impl_->bus; }
+const hold::HoldWorld& Run::world() const { return impl_->hw; }
+const hold::CargoController* Run::cargo() const { return impl_->cargo; }
+bool Run::led_on() const { return impl_->cmd.led_on; }
+const RunRecord& Run::record() const { return impl_->res.record; }
+const std::vector<std::string>& Run::warnings() const { return impl_->res.warnings; }
+RunResult Run::finish() {
+  if (impl_->finished) throw std::logic_error("Run::finish called twice");
+  return impl_->finish();
+}
+
+RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
+  Run run(sc, opt);
+  while (run.step()) {
+  }
+  return run.finish();
 }
 
 std::string events_jsonl(const RunRecord& rec) {

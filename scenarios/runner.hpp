@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,6 +26,11 @@
 #include "scenarios/run_record.hpp"
 #include "scenarios/scenario.hpp"
 #include "sim/scene.hpp"
+
+namespace cargotwin::hold {
+class HoldWorld;
+class CargoController;
+}  // namespace cargotwin::hold
 
 namespace cargotwin::scenarios {
 
@@ -41,6 +47,9 @@ struct RunOptions {
   std::function<void(double t, const sim::Message&, const sim::SceneView&)> on_hold_change;
   // keep a rolling copy of the last seconds of frames, for failure evidence (0 = off)
   double keep_last_s = 0;
+  // keep a sample per controller tick and the trace rows (robot_halts, trace.csv); a run that goes
+  // on for hours (`cargotwin serve`) turns it off so that its memory stays bounded
+  bool record_samples = true;
 };
 
 struct RunResult {
@@ -56,6 +65,45 @@ struct RunResult {
   std::vector<std::string> warnings;
   std::vector<std::string> media;  // pictures and videos written for this run (relative to its folder)
   int fixture_contacts = 0;   // physics steps with the robot touching a wall, block or bay
+};
+
+// A run stepped by its owner. run_scenario() steps one to its end; `cargotwin serve` steps one in
+// scaled real time and injects actions while it runs. The world, the controller and the bus are the
+// run's own; the accessors give read-only views of them between two steps (never during one).
+// Threads: a Run is used from one thread at a time.
+class Run {
+ public:
+  // builds the world and the controller; throws like run_scenario
+  Run(const ScenarioDef& sc, const RunOptions& opt = {});
+  ~Run();
+  Run(const Run&) = delete;
+  Run& operator=(const Run&) = delete;
+
+  // one physics step (on controller ticks also the timeline, the controller and the bus);
+  // false once the run has ended (duration, idle, failure, interrupt): then only finish() is left
+  bool step();
+  bool done() const;
+  double time() const;  // simulated time of the next step, s
+
+  // an action fired at the next controller tick through the timeline, the same code as the
+  // scenario's own actions (its trigger is replaced by "now"); validate it with parse_action()
+  void inject(ActionDef a);
+
+  sim::SceneView scene() const;  // for renderers, with the HUD
+  const ScenarioDef& scenario() const;
+  const sim::Bus& bus() const;
+  const hold::HoldWorld& world() const;
+  const hold::CargoController* cargo() const;  // nullptr for a controller library
+  bool led_on() const;                         // the LED actuator's command
+  const RunRecord& record() const;             // violations and incidents so far
+  const std::vector<std::string>& warnings() const;
+
+  // ends the run where it stands: the record, the expectations, the final hash (once)
+  RunResult finish();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt = {});

@@ -429,8 +429,9 @@ struct ScenarioParser : Checker {
     }
   }
 
-  ActionDef action(const json& a, std::size_t i) {
-    const std::string p = "/timeline/" + std::to_string(i);
+  // an action of /timeline (or, with ptr, one standing alone at that JSON pointer)
+  ActionDef action(const json& a, std::size_t i, const std::string* ptr = nullptr) {
+    const std::string p = ptr ? *ptr : "/timeline/" + std::to_string(i);
     object(a, p, "an action object {\"do\": ..., \"at\" or \"on\": ...}");
     ActionDef d;
     d.index = i;
@@ -881,6 +882,17 @@ ScenarioDef parse_scenario(const json& j, const std::string& file) {
   ScenarioDef s = p.parse(j);
   s.source_text = j.dump(2);
   return s;
+}
+
+ActionDef parse_action(const nlohmann::json& a, const ScenarioDef& sc, const std::string& file, const std::string& pointer) {
+  ScenarioParser p;
+  p.file = file;
+  p.base = fs::current_path();
+  // the scenario gives the context: its layout (cells), its length (at), its ids (duplicates)
+  p.s.layout = sc.layout;
+  p.s.duration_s = sc.duration_s;
+  p.s.timeline = sc.timeline;
+  return p.action(a, sc.timeline.size(), &pointer);
 }
 
 ScenarioDef load_scenario_file(const std::string& path) {

@@ -170,6 +170,10 @@ struct ScenarioDef {
 
 // parse and validate a scenario document; `file` names it in errors and anchors relative paths
 ScenarioDef parse_scenario(const nlohmann::json& j, const std::string& file);
+// parse and validate one timeline action against a parsed scenario (its layout, duration_s and
+// action ids); errors name `file` and JSON pointers below `pointer` ("" = the document's root).
+// Used by `cargotwin serve` for the actions a page injects, so they obey the timeline's rules.
+ActionDef parse_action(const nlohmann::json& a, const ScenarioDef& sc, const std::string& file, const std::string& pointer);
 // read, parse and validate a scenario file (a JSON syntax error is an InputError with line/column)
 ScenarioDef load_scenario_file(const std::string& path);
 // the built-in default scenario: a normal working day of the hold
