@@ -105,6 +105,18 @@ std::vector<std::uint8_t> encode_png(const Image& img) {
   return out;
 }
 
+std::vector<std::uint8_t> encode_jpeg(const Image& img, int quality) {
+  std::vector<std::uint8_t> out;
+  if (img.empty()) return out;
+  auto sink = [](void* ctx, void* data, int size) {
+    auto* v = static_cast<std::vector<std::uint8_t>*>(ctx);
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    v->insert(v->end(), p, p + size);
+  };
+  stbi_write_jpg_to_func(sink, &out, img.width, img.height, 3, img.rgb.data(), std::clamp(quality, 1, 100));
+  return out;
+}
+
 bool write_png(const Image& img, const std::string& path, std::string* error) {
   auto fail = [&](const std::string& why) {
     if (error) *error = why;

@@ -35,6 +35,8 @@ struct Image {
 // --- files -------------------------------------------------------------------------------------
 // PNG bytes of the image (zlib level 8, fixed filters: deterministic). Empty on an empty image.
 std::vector<std::uint8_t> encode_png(const Image& img);
+// JPEG bytes of the image at quality 1..100 (clamped): small frames for a live view. Empty on an empty image.
+std::vector<std::uint8_t> encode_jpeg(const Image& img, int quality = 80);
 // writes PNG through a temporary file in the same folder, renamed into place; false with a reason
 // in *error (e.g. "cannot write 'x.png': No such file or directory") when it fails.
 bool write_png(const Image& img, const std::string& path, std::string* error = nullptr);
