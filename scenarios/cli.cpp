@@ -175,7 +175,7 @@ int do_validate(const std::vector<std::string>& paths) {
 
 }  // namespace
 
-int cli_main(int argc, char** argv) {
+int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   CLI::App app{"cargotwin: a physics-backed digital twin of the cargoservice hold"};
   app.require_subcommand(1);
   std::string file, out, controller, junit;
@@ -239,6 +239,10 @@ int cli_main(int argc, char** argv) {
   auto* validate = app.add_subcommand("validate", "check scenario files without running them");
   validate->add_option("paths", vpaths, "scenario files or folders")->required();
 
+  // subcommands of the folders above this one (serve)
+  std::vector<CLI::App*> extra_apps;
+  for (const auto& e : extra) extra_apps.push_back(e.add(app));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -249,6 +253,8 @@ int cli_main(int argc, char** argv) {
     if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
+    for (std::size_t i = 0; i < extra.size(); ++i)
+      if (extra_apps[i]->parsed()) return extra[i].run();
     if (batch->parsed()) {
       BatchOptions bo;
       bo.paths = paths;
