@@ -1,3 +1,5 @@
 #include "scenarios/cli.hpp"
+#include "serve/server.hpp"
 
-int main(int argc, char** argv) { return cargotwin::scenarios::cli_main(argc, argv); }
+// the command, with the subcommand of the folder above scenarios/ (serve)
+int main(int argc, char** argv) { return cargotwin::scenarios::cli_main(argc, argv, {cargotwin::serve::serve_command()}); }

@@ -11,3 +11,8 @@ $SUDO apt-get install -y --no-install-recommends \
   libbullet-dev libeigen3-dev libosmesa6-dev \
   nlohmann-json3-dev catch2 libcli11-dev libstb-dev \
   ffmpeg fonts-dejavu-core
+
+# `cargotwin serve` and its browser test: cpp-httplib, Debian's chromium, and playwright-core at the
+# version of package-lock.json (npm ci: node_modules/ in the repository's root)
+$SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium
+(cd "$(dirname "$0")/.." && npm ci --no-audit --no-fund)

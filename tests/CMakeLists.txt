@@ -4,7 +4,7 @@ add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
-foreach(folder sim robot hold render scenarios)
+foreach(folder sim robot hold render scenarios serve)
   file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
@@ -12,6 +12,10 @@ foreach(folder sim robot hold render scenarios)
     # the robot's physics tests drive it in the hold's world (hold depends on robot)
     if(folder STREQUAL "robot")
       target_link_libraries(test_${folder} PRIVATE cargotwin::hold)
+    endif()
+    # the server's tests talk to it over loopback with cpp-httplib's client
+    if(folder STREQUAL "serve")
+      target_link_libraries(test_${folder} PRIVATE PkgConfig::HTTPLIB)
     endif()
     if(TARGET cargotwin_scenarios AND folder STREQUAL "scenarios")
       target_link_libraries(test_${folder} PRIVATE cargotwin::scenarios)
@@ -38,3 +42,11 @@ set_target_properties(test_plugin_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY
 if(TARGET test_scenarios)
   add_dependencies(test_scenarios cargotwin test_plugin_controller)
 endif()
+
+# the browser test of `cargotwin serve`: Debian's chromium driven by playwright-core (both installed
+# by scripts/setup.sh: apt-get and `npm ci`); screenshots in build/serve-e2e/
+find_program(CARGOTWIN_NODE node)
+add_test(NAME serve/e2e-browser
+         COMMAND ${CARGOTWIN_NODE} ${PROJECT_SOURCE_DIR}/tests/serve/e2e.mjs $<TARGET_FILE:cargotwin>
+                 ${PROJECT_SOURCE_DIR}/tests/serve/data/empty-hold.json ${PROJECT_BINARY_DIR}/serve-e2e)
+set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

@@ -1,0 +1,92 @@
+#pragma once
+// The HTTP interface of `cargotwin serve`, apart from any HTTP library: a request goes in as plain
+// data, a response comes out. The server (serve/server.cpp) only moves bytes between cpp-httplib
+// and this; the tests (tests/serve/) call it directly, without a socket or a browser.
+//
+// routes (every other path is 404, every other method 405; no route takes a query string):
+//   GET  /  /app.js  /style.css   the embedded page (compiled in: no path reaches the file system)
+//   GET  /api/state               the whole live state (JSON)
+//   GET  /api/events              server-sent events: "snapshot" (the whole state) first, then "update"s
+//   GET  /api/camera.jpg          the latest rendered camera frame (JPEG; 503 before the first)
+//   POST /api/speed   {"speed": 0 | 1 | 5 | 20}       0 = paused
+//   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (SCENARIO-FORMAT.md)
+//   POST /api/reset   {} or no body                  back to the scenario's start
+// errors: JSON {"error": what is wrong, "allowed": what is allowed, "where": JSON pointer?} with
+// 400 (bad JSON or values), 404, 405, 413 (body over max_body_bytes), 415 (not application/json).
+// A request that fails validation changes nothing.
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "scenarios/scenario.hpp"
+
+namespace cargotwin::serve {
+
+inline constexpr std::size_t max_body_bytes = 16 * 1024;  // a control request's body, bytes
+inline constexpr int max_json_depth = 8;                  // nesting of a control request's JSON
+inline const std::vector<double>& allowed_speeds() {
+  static const std::vector<double> v{0, 1, 5, 20};
+  return v;
+}
+
+// what a validated control asks the twin to do
+struct SetSpeed {
+  double speed = 1;
+};
+struct Inject {
+  scenarios::ActionDef action;
+};
+struct Reset {};
+using Control = std::variant<SetSpeed, Inject, Reset>;
+
+// the twin as the interface sees it (serve/live_twin.hpp; a fake in the tests)
+class TwinPort {
+ public:
+  virtual ~TwinPort() = default;
+  virtual const scenarios::ScenarioDef& scenario() const = 0;  // the context actions are validated in
+  virtual nlohmann::json post(Control c) = 0;                  // queues it; what to tell the page
+  virtual std::string state_json() const = 0;
+  virtual std::shared_ptr<const std::vector<std::uint8_t>> camera_jpeg() const = 0;  // nullptr: none yet
+};
+
+struct Request {
+  std::string method;  // GET, POST, ...
+  std::string path;    // without the query string
+  std::multimap<std::string, std::string> query;
+  std::string content_type;  // "" when absent
+  std::string body;
+};
+
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  bool event_stream = false;  // GET /api/events: the server streams the twin's updates instead
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+// an embedded file of the page
+struct PageFile {
+  const char* path;  // "/", "/app.js", "/style.css"
+  const char* content_type;
+  const char* text;
+};
+const std::vector<PageFile>& page_files();  // serve/page_files.cpp, generated at configure time
+
+// the JSON error body and response
+Response error(int status, const std::string& what, const std::string& allowed, const std::string& where = "");
+
+// parse and validate a control body for a POST route ("/api/speed", "/api/action", "/api/reset");
+// on success the control, else the error response (nothing queued)
+std::variant<Control, Response> parse_control(const std::string& path, const std::string& content_type, const std::string& body,
+                                              const scenarios::ScenarioDef& sc);
+
+// the whole interface: route, validate, act on the twin
+Response handle(const Request& req, TwinPort& twin);
+
+}  // namespace cargotwin::serve

@@ -1,0 +1,112 @@
+#pragma once
+// The twin behind `cargotwin serve`: one scenario run stepped in scaled real time on a thread of
+// its own, driven by the page's controls and published as JSON for the page.
+//
+// time   : the run's simulated time advances speed x wall time (speed 0 = paused, 1, 5, 20). When
+//          the machine cannot keep up, the twin runs as fast as it can and says so ("lagging").
+// inputs : post(Control) from any thread: queued, applied between two physics steps. An action
+//          goes through scenarios::Run::inject, the timeline's own code; reset builds the run anew.
+// outputs: the state (slots with PID, weight and status; containers; the robot's pose; load and
+//          MaxLoad; LED; sonar; requests; recent messages and sonar readings) as a JSON "snapshot",
+//          and every publish_s of wall time an "update" with what changed and the new messages and
+//          sonar readings; camera frames as JPEG every 1/camera_fps of wall time when rendering works.
+// memory : the run keeps no trace samples; the message history the page gets is bounded.
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <array>
+#include <vector>
+
+#include "scenarios/runner.hpp"
+#include "serve/api.hpp"
+
+namespace cargotwin::serve {
+
+struct LiveOptions {
+  double speed = 1;           // initial speed, one of allowed_speeds()
+  double publish_s = 0.1;     // wall seconds between updates
+  double camera_fps = 4;      // camera frames per wall second (0 = none)
+  int camera_width = 640, camera_height = 360;
+  std::string camera = "overview";
+  std::string render_backend = "auto";  // "null": no camera
+};
+
+class LiveTwin final : public TwinPort {
+ public:
+  // sc: the scenario as given; it is run open-ended (no idle stop, no expectations)
+  LiveTwin(scenarios::ScenarioDef sc, LiveOptions opt);
+  ~LiveTwin() override;
+
+  void start();  // the sim thread
+  void stop();   // joins it; wakes every waiting stream
+
+  const scenarios::ScenarioDef& scenario() const override { return sc_; }
+  nlohmann::json post(Control c) override;
+  std::string state_json() const override;
+  std::shared_ptr<const std::vector<std::uint8_t>> camera_jpeg() const override;
+
+  // for the event stream: the next update after `after` (an update number), waiting up to
+  // timeout_s. Returns "" on timeout or stop; sets *snapshot when the stream must start over
+  // (first call with after = 0, a reset, or the stream fell behind the kept updates).
+  struct Event {
+    std::uint64_t seq = 0;
+    std::uint64_t generation = 0;
+    std::string name;  // snapshot | update
+    std::string data;  // JSON
+  };
+  std::optional<Event> next_event(std::uint64_t after, std::uint64_t generation, double timeout_s);
+  bool stopping() const { return stop_.load(); }
+  std::string renderer_info() const;
+
+ private:
+  void loop();
+  void build_run();
+  void apply(Control& c);
+  void publish(bool full);
+  nlohmann::json state(bool full) const;  // sim thread only
+  void sample_sonar();
+  void render_frame();
+
+  scenarios::ScenarioDef sc_;
+  LiveOptions opt_;
+  std::unique_ptr<scenarios::Run> run_;  // sim thread only (built before start)
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+
+  // the page's controls, waiting for the sim thread
+  std::mutex in_mu_;
+  std::deque<Control> inbox_;
+
+  // published: the latest snapshot and the recent updates
+  mutable std::mutex out_mu_;
+  std::condition_variable out_cv_;
+  std::string snapshot_;
+  std::uint64_t seq_ = 0;         // number of the latest update
+  std::uint64_t generation_ = 1;  // bumped by each reset
+  std::deque<Event> updates_;     // the last kept_updates
+  std::shared_ptr<const std::vector<std::uint8_t>> jpeg_;
+  std::string renderer_info_;
+
+  // sim thread state
+  double speed_ = 1;
+  bool lagging_ = false;
+  std::size_t log_published_ = 0;  // messages already sent to the pages
+  std::vector<std::array<double, 2>> sonar_new_;        // (t, cm) since the last update
+  std::deque<std::array<double, 2>> sonar_history_;    // the last history_s
+  double next_sonar_t_ = 0;
+  double frame_t_ = -1;       // simulated time of the latest camera frame
+  bool frame_due_ = true;     // a control changed something: a new frame even when paused
+  std::string last_warning_;
+  std::size_t warnings_seen_ = 0;
+  std::deque<std::string> warnings_;
+  std::deque<nlohmann::json> messages_;  // the last messages, for a page that joins late
+  std::unique_ptr<class FrameMaker> frames_;
+};
+
+}  // namespace cargotwin::serve

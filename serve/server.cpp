@@ -1,0 +1,243 @@
+#include "serve/server.hpp"
+
+#include <httplib.h>
+#include <signal.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include "serve/api.hpp"
+#include "serve/live_twin.hpp"
+
+namespace cargotwin::serve {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+bool is_loopback(const std::string& host) { return host == "127.0.0.1" || host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0; }
+
+// the Host header a browser sends to this server when it listens on loopback
+bool host_header_ok(const std::string& h, int port) {
+  const std::string p = ":" + std::to_string(port);
+  for (const char* name : {"127.0.0.1", "localhost", "[::1]"})
+    if (h == std::string(name) + p || (port == 80 && h == name)) return true;
+  return false;
+}
+
+Request to_request(const httplib::Request& r) {
+  Request q;
+  q.method = r.method;
+  q.path = r.path;
+  for (const auto& [k, v] : r.params) q.query.emplace(k, v);
+  q.content_type = r.get_header_value("Content-Type");
+  q.body = r.body;
+  return q;
+}
+
+void send(const Response& a, httplib::Response& res) {
+  res.status = a.status;
+  for (const auto& [k, v] : a.headers) res.set_header(k, v);
+  res.set_header("Cache-Control", "no-store");
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("Content-Security-Policy", "default-src 'self'; img-src 'self' blob:; style-src 'self'; script-src 'self'; connect-src 'self'");
+  res.set_content(a.body, a.content_type.c_str());
+}
+
+bool parse_size(const std::string& s, int& w, int& h) {
+  char x = 0, extra = 0;
+  return std::sscanf(s.c_str(), "%d%c%d%c", &w, &x, &h, &extra) == 3 && (x == 'x' || x == 'X') && w >= 16 && h >= 16 && w <= 1920 &&
+         h <= 1080;
+}
+
+}  // namespace
+
+struct HttpServer::Impl {
+  LiveTwin& twin;
+  std::string host;
+  bool loopback = true;
+  int port = 0;
+  std::atomic<int> streams{0};
+  std::atomic<bool> stopping{false};
+  httplib::Server svr;
+
+  Impl(LiveTwin& t, const std::string& h) : twin(t), host(h), loopback(is_loopback(h)) {
+    svr.set_payload_max_length(max_body_bytes);
+    svr.set_read_timeout(5, 0);
+    svr.set_write_timeout(5, 0);
+    svr.set_keep_alive_max_count(100);
+    svr.new_task_queue = [] { return new httplib::ThreadPool(max_streams + 8); };
+    svr.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+      std::string what = "unknown";
+      try {
+        std::rethrow_exception(ep);
+      } catch (const std::exception& e) {
+        what = e.what();
+      } catch (...) {
+      }
+      send(error(500, "internal error: " + what, "the twin goes on; report this"), res);
+    });
+    // errors httplib finds itself (413 over the body limit, 400 malformed, 414 URI too long): JSON like ours
+    svr.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+      if (!res.body.empty()) return;
+      const int st = res.status;
+      send(error(st, st == 413 ? "the request is too large" : "the request was refused (HTTP " + std::to_string(st) + ")",
+                 st == 413 ? "a body of at most " + std::to_string(max_body_bytes) + " bytes" : "see GET / for the page"),
+           res);
+    });
+    auto handler = [this](const httplib::Request& req, httplib::Response& res) { on_request(req, res); };
+    svr.Get(".*", handler);
+    svr.Post(".*", handler);
+    svr.Put(".*", handler);
+    svr.Delete(".*", handler);
+    svr.Patch(".*", handler);
+    svr.Options(".*", handler);
+  }
+
+  void on_request(const httplib::Request& req, httplib::Response& res) {
+    if (loopback && !host_header_ok(req.get_header_value("Host"), port)) {
+      send(error(421, "Host \"" + req.get_header_value("Host").substr(0, 60) + "\" is not this server",
+                 "127.0.0.1:" + std::to_string(port) + " or localhost:" + std::to_string(port)),
+           res);
+      return;
+    }
+    const Response a = handle(to_request(req), twin);
+    if (!a.event_stream) {
+      send(a, res);
+      return;
+    }
+    if (streams.fetch_add(1) >= max_streams) {
+      streams.fetch_sub(1);
+      send(error(503, "too many open event streams", "at most " + std::to_string(max_streams) + " pages at once"), res);
+      return;
+    }
+    res.set_header("Cache-Control", "no-store");
+    res.set_header("X-Content-Type-Options", "nosniff");
+    struct Cursor {
+      std::uint64_t seq = 0, generation = 0;
+    };
+    auto cur = std::make_shared<Cursor>();
+    res.set_chunked_content_provider(
+        "text/event-stream",
+        [this, cur](std::size_t, httplib::DataSink& sink) {
+          if (twin.stopping() || stopping) return false;
+          const auto ev = twin.next_event(cur->seq, cur->generation, 10.0);
+          if (!ev) {
+            const std::string ping = ": ping\n\n";
+            return sink.write(ping.data(), ping.size());
+          }
+          cur->seq = ev->seq;
+          cur->generation = ev->generation;
+          const std::string text = "event: " + ev->name + "\nid: " + std::to_string(ev->seq) + "\ndata: " + ev->data + "\n\n";
+          return sink.write(text.data(), text.size());
+        },
+        [this](bool) { streams.fetch_sub(1); });
+  }
+};
+
+HttpServer::HttpServer(LiveTwin& twin, const std::string& host) : impl_(std::make_unique<Impl>(twin, host)) {}
+HttpServer::~HttpServer() { stop(); }
+bool HttpServer::loopback() const { return impl_->loopback; }
+
+int HttpServer::bind(int port) {
+  if (port == 0) {
+    impl_->port = impl_->svr.bind_to_any_port(impl_->host);
+    return impl_->port;
+  }
+  if (!impl_->svr.bind_to_port(impl_->host, port)) return -1;
+  impl_->port = port;
+  return port;
+}
+
+void HttpServer::run() { impl_->svr.listen_after_bind(); }
+
+void HttpServer::stop() {
+  impl_->stopping = true;
+  impl_->svr.stop();
+}
+
+int serve_main(const ServeOptions& o) {
+  scenarios::ScenarioDef sc;
+  try {
+    sc = o.scenario.empty() ? scenarios::default_scenario() : scenarios::load_scenario_file(o.scenario);
+  } catch (const hold::InputError& e) {
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return 2;
+  }
+  if (std::find(allowed_speeds().begin(), allowed_speeds().end(), o.speed) == allowed_speeds().end()) {
+    std::cerr << "cargotwin: invalid input: --speed " << o.speed << "; allowed: 0, 1, 5, 20\n";
+    return 2;
+  }
+  if (o.port < 0 || o.port > 65535) {
+    std::cerr << "cargotwin: invalid input: --port " << o.port << "; allowed: 0 (any free port) to 65535\n";
+    return 2;
+  }
+  LiveOptions lo;
+  lo.speed = o.speed;
+  lo.camera = o.camera;
+  lo.camera_fps = o.no_camera ? 0 : o.camera_fps;
+  if (o.no_camera) lo.render_backend = "null";
+  if (!parse_size(o.size, lo.camera_width, lo.camera_height)) {
+    std::cerr << "cargotwin: invalid input: --size '" << o.size << "'; allowed: WxH from 16x16 to 1920x1080\n";
+    return 2;
+  }
+  if (!(o.camera_fps > 0 && o.camera_fps <= 30)) {
+    std::cerr << "cargotwin: invalid input: --camera-fps " << o.camera_fps << "; allowed: (0, 30]\n";
+    return 2;
+  }
+  if (o.camera != "overview" && o.camera != "top" && o.camera != "follow") {
+    std::cerr << "cargotwin: invalid input: --camera '" << o.camera << "'; allowed: overview, top, follow\n";
+    return 2;
+  }
+
+  LiveTwin twin(sc, lo);
+  HttpServer server(twin, o.host);
+  const int port = server.bind(o.port);
+  if (port < 0) {
+    std::cerr << "cargotwin serve: cannot listen on " << o.host << ":" << o.port << " (in use, or not an address of this machine)\n";
+    return 3;
+  }
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  twin.start();
+  std::thread http([&] { server.run(); });
+  const std::string shown = o.host.find(':') != std::string::npos ? "[" + o.host + "]" : o.host;
+  std::printf("cargotwin serve: %s on http://%s:%d/ (speed %g; Ctrl-C stops)\n", sc.name.c_str(), shown.c_str(), port, o.speed);
+  if (!server.loopback()) std::printf("cargotwin serve: warning: listening on %s, not loopback: anyone who can reach it can drive the twin\n", o.host.c_str());
+  std::fflush(stdout);
+  while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  twin.stop();
+  server.stop();
+  http.join();
+  std::printf("cargotwin serve: stopped\n");
+  return 0;
+}
+
+scenarios::ExtraCommand serve_command() {
+  auto o = std::make_shared<ServeOptions>();
+  scenarios::ExtraCommand c;
+  c.add = [o](CLI::App& app) {
+    auto* s = app.add_subcommand("serve", "run the twin in scaled real time behind a live web page (the hold, the sonar, the log, the camera; controls)");
+    s->add_option("scenario", o->scenario, "scenario file (.json; without it: the built-in default day)");
+    s->add_option("--host", o->host, "address to listen on (default 127.0.0.1: this machine only)");
+    s->add_option("--port", o->port, "TCP port (default 8080; 0 = any free port, printed)");
+    s->add_option("--speed", o->speed, "initial speed: 0 (paused), 1, 5 or 20 (default 1)");
+    s->add_option("--camera", o->camera, "overview | top | follow (default overview)");
+    s->add_option("--camera-fps", o->camera_fps, "camera frames per wall second (default 4)");
+    s->add_option("--size", o->size, "camera picture size WxH (default 640x360)");
+    s->add_flag("--no-camera", o->no_camera, "no rendered camera view");
+    return s;
+  };
+  c.run = [o] { return serve_main(*o); };
+  return c;
+}
+
+}  // namespace cargotwin::serve

@@ -1,0 +1,126 @@
+// The server over a real loopback socket: what cpp-httplib refuses before our code sees it (bodies
+// over the limit, garbage instead of HTTP, a URI too long), the Host check, the event stream's
+// first event, and that none of it stops the twin.
+#include <arpa/inet.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <thread>
+
+#include "serve/live_twin.hpp"
+#include "serve/server.hpp"
+
+using namespace cargotwin;
+using nlohmann::json;
+
+namespace {
+
+// the whole answer to raw bytes (the server closes the connection after an error)
+std::string raw_exchange(int port, const std::string& bytes) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+  timeval tv{3, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  // no shutdown of our side: cpp-httplib would take the half-closed socket for a dead one
+  (void)!::write(fd, bytes.data(), bytes.size());
+  std::string out;
+  char buf[4096];
+  for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;) out.append(buf, static_cast<std::size_t>(n));
+  ::close(fd);
+  return out;
+}
+
+double sim_time(httplib::Client& c) {
+  auto r = c.Get("/api/state");
+  REQUIRE(r);
+  REQUIRE(r->status == 200);
+  return json::parse(r->body)["t"].get<double>();
+}
+
+}  // namespace
+
+TEST_CASE("serve: malformed and oversized requests are refused and the twin goes on", "[serve][socket]") {
+  auto sc = scenarios::parse_scenario(json::parse(R"({"name": "s", "duration_s": 100})"), "<test>");
+  serve::LiveOptions lo;
+  lo.speed = 20;
+  lo.camera_fps = 0;
+  lo.render_backend = "null";
+  serve::LiveTwin twin(sc, lo);
+  serve::HttpServer server(twin, "127.0.0.1");
+  const int port = server.bind(0);
+  REQUIRE(port > 0);
+  twin.start();
+  std::thread th([&] { server.run(); });
+  httplib::Client c("127.0.0.1", port);
+  c.set_read_timeout(5, 0);
+  // wait until the server answers
+  for (int i = 0; i < 50 && !c.Get("/api/state"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const double t0 = sim_time(c);
+
+  // a body over the limit: 413, as JSON
+  auto big = c.Post("/api/action", std::string(100 * 1024, ' '), "application/json");
+  REQUIRE(big);
+  CHECK(big->status == 413);
+  CHECK(json::parse(big->body)["error"].get<std::string>().find("too large") != std::string::npos);
+  // not HTTP at all, a URI past 8 KiB, a header line past 8 KiB, binary bytes: refused by
+  // cpp-httplib, answered with our JSON error body
+  auto refused_raw = [](const std::string& answer, const char* status) {
+    INFO(answer.substr(0, 200));
+    return answer.rfind(std::string("HTTP/1.1 ") + status, 0) == 0 && answer.find("{\"allowed\"") != std::string::npos;
+  };
+  const std::string host = "Host: 127.0.0.1:" + std::to_string(port) + "\r\nConnection: close\r\n";
+  CHECK(refused_raw(raw_exchange(port, "GARBAGE\r\n\r\n"), "400"));
+  CHECK(refused_raw(raw_exchange(port, "GET /" + std::string(9000, 'a') + " HTTP/1.1\r\n" + host + "\r\n"), "414"));
+  CHECK(refused_raw(raw_exchange(port, "GET /api/state HTTP/1.1\r\n" + host + "X-A: " + std::string(9000, 'b') + "\r\n\r\n"), "400"));
+  CHECK(refused_raw(raw_exchange(port, std::string("\x00\xff\x01\r\n\r\n", 7)), "400"));
+  // the same raw path with a well-formed request is answered (so the refusals above mean something)
+  CHECK(raw_exchange(port, "GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(port) + "\r\nConnection: close\r\n\r\n")
+            .rfind("HTTP/1.1 200", 0) == 0);
+  // a Host that is not this server's (DNS rebinding) while on loopback
+  auto rebound = c.Get("/api/state", httplib::Headers{{"Host", "attacker.example"}});
+  REQUIRE(rebound);
+  CHECK(rebound->status == 421);
+  // a bad control over the wire: 400 with the reason
+  auto bad = c.Post("/api/action", R"({"do": "sonar_fault", "mode": "loud", "duration_s": 3})", "application/json");
+  REQUIRE(bad);
+  CHECK(bad->status == 400);
+  CHECK(json::parse(bad->body)["where"] == "/mode");
+
+  // the event stream starts with the whole state
+  std::string first;
+  c.Get("/api/events", [&](const char* data, std::size_t n) {
+    first.append(data, n);
+    return first.find("\n\n") == std::string::npos;  // stop after the first event
+  });
+  CHECK(first.rfind("event: snapshot\n", 0) == 0);
+  CHECK(first.find("\"layout\"") != std::string::npos);
+
+  // and the twin kept running through all of it
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  CHECK(sim_time(c) > t0);
+  auto ok = c.Post("/api/action", R"({"do": "request_load", "pid": 99})", "application/json");
+  REQUIRE(ok);
+  CHECK(ok->status == 200);
+  // the unknown product is refused by the cargo logic, which the stream reports
+  bool refused = false;
+  for (int i = 0; i < 50 && !refused; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    auto r = c.Get("/api/state");
+    REQUIRE(r);
+    const json state = json::parse(r->body);
+    for (const auto& q : state["requests"]) refused = refused || (q["pid"] == 99 && q["outcome"] == "rejected");
+  }
+  CHECK(refused);
+  twin.stop();
+  server.stop();
+  th.join();
+}
