@@ -9,7 +9,7 @@ using nlohmann::json;
 
 TEST_CASE("runner: injected actions fire as timeline actions do", "[runner][inject]") {
   const json base = json::parse(R"({
-    "name": "inject", "seed": 5, "duration_s": 150,
+    "name": "inject", "seed": 5, "duration_s": 90, "stop_when_idle": false,
     "products": [{"productId": 17, "name": "p17", "weight": 170}]
   })");
   const json actions = json::parse(R"([
@@ -27,6 +27,7 @@ TEST_CASE("runner: injected actions fire as timeline actions do", "[runner][inje
   std::size_t next = 0;
   while (!run.done()) {
     // each action injected at the first step at or after its time, validated as the page's are
+    // (the run does not stop when idle: without a timeline it would be idle at once)
     while (next < actions.size() && run.time() + 1e-9 >= actions[next]["at"].get<double>()) {
       json act = actions[next];
       run.inject(parse_action(act, sc, "<test>", ""));
