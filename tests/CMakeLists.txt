@@ -49,4 +49,5 @@ find_program(CARGOTWIN_NODE node)
 add_test(NAME serve/e2e-browser
          COMMAND ${CARGOTWIN_NODE} ${PROJECT_SOURCE_DIR}/tests/serve/e2e.mjs $<TARGET_FILE:cargotwin>
                  ${PROJECT_SOURCE_DIR}/tests/serve/data/empty-hold.json ${PROJECT_BINARY_DIR}/serve-e2e)
-set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+# alone: it runs the twin in real time beside a browser, and the wall-clock tests of batch must not share the cores with it
+set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

@@ -45,7 +45,7 @@ const url = await new Promise((resolve, reject) => {
   });
   server.on('exit', (c) => reject(new Error(`cargotwin serve exited with ${c}: ${out}`)));
   setTimeout(() => reject(new Error(`no address printed in 30 s: ${out}`)), 30_000);
-}).catch((e) => { console.error(`FAIL ${e.message}`); cleanup(1); });
+}).catch(async (e) => { console.error(`FAIL ${e.message}`); await cleanup(1); });
 console.log(`server at ${url}`);
 
 try {
