@@ -329,11 +329,13 @@ void LiveTwin::loop() {
       warnings_.push_back(std::string("the run stopped: ") + e.what());
       speed_ = 0;
     }
-    // owed time that could not be simulated is forgotten: the twin runs as fast as it can
-    owed_s = std::max(0.0, target - run_->time());
+    // a step overshoots the target by up to one physics step: that is owed back (negative), else
+    // the twin would run fast by a step per loop. Owed time that could not be simulated is
+    // forgotten: the twin runs as fast as it can
+    owed_s = target - run_->time();
     lagging_ = !caught_up;
     if (owed_s > 0.5 * std::max(speed_, 1.0)) owed_s = 0;
-    if (run_->done()) owed_s = 0;
+    if (run_->done() || speed_ == 0) owed_s = 0;
     const auto after = clock_type::now();
     if (after >= next_publish) {
       try {

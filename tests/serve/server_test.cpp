@@ -9,6 +9,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include "serve/live_twin.hpp"
@@ -120,6 +121,24 @@ TEST_CASE("serve: malformed and oversized requests are refused and the twin goes
     for (const auto& q : state["requests"]) refused = refused || (q["pid"] == 99 && q["outcome"] == "rejected");
   }
   CHECK(refused);
+
+  // the pace: 1x is wall time (within what the 0.1 s publishing allows; a step overshoot not owed
+  // back made it 1.2x), unless the twin says it cannot keep up; paused, time stands still
+  REQUIRE(c.Post("/api/speed", R"({"speed": 1})", "application/json")->status == 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto w0 = std::chrono::steady_clock::now();
+  const double s0 = sim_time(c);
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  const double s1 = sim_time(c);
+  const double rate = (s1 - s0) / std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+  const bool lagging = json::parse(c.Get("/api/state")->body)["lagging"].get<bool>();
+  INFO("rate " << rate << "x, lagging " << lagging);
+  CHECK((lagging || std::abs(rate - 1) < 0.12));
+  REQUIRE(c.Post("/api/speed", R"({"speed": 0})", "application/json")->status == 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const double p0 = sim_time(c);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  CHECK(sim_time(c) == p0);
   twin.stop();
   server.stop();
   th.join();
