@@ -49,7 +49,7 @@ const url = await new Promise((resolve, reject) => {
 console.log(`server at ${url}`);
 
 try {
-  browser = await chromium.launch({ executablePath: '/usr/bin/chromium', headless: true, args: ['--no-sandbox'] });
+  browser = await chromium.launch({ executablePath: '/usr/bin/chromium', headless: true, args: ['--no-sandbox', '--disable-dev-shm-usage'] });
   const page = await browser.newPage({ viewport: { width: 1500, height: 1100 } });
   const pageErrors = [];
   page.on('pageerror', (e) => pageErrors.push(e.message));
