@@ -8,9 +8,11 @@
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <thread>
+#include <vector>
 
 #include "serve/live_twin.hpp"
 #include "serve/server.hpp"
@@ -33,9 +35,17 @@ std::string raw_exchange(int port, const std::string& bytes) {
   setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   // no shutdown of our side: cpp-httplib would take the half-closed socket for a dead one
   (void)!::write(fd, bytes.data(), bytes.size());
+  // read one response: the head, then Content-Length bytes (the server may keep the connection open)
   std::string out;
   char buf[4096];
-  for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;) out.append(buf, static_cast<std::size_t>(n));
+  for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0;) {
+    out.append(buf, static_cast<std::size_t>(n));
+    const auto head_end = out.find("\r\n\r\n");
+    if (head_end == std::string::npos) continue;
+    const auto cl = out.find("Content-Length: ");
+    const std::size_t len = cl != std::string::npos && cl < head_end ? std::stoul(out.substr(cl + 16)) : 0;
+    if (out.size() >= head_end + 4 + len) break;
+  }
   ::close(fd);
   return out;
 }
@@ -139,6 +149,64 @@ TEST_CASE("serve: malformed and oversized requests are refused and the twin goes
   const double p0 = sim_time(c);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   CHECK(sim_time(c) == p0);
+  twin.stop();
+  server.stop();
+  th.join();
+}
+
+TEST_CASE("serve: at most max_streams event streams at once; a closed one frees its place", "[serve][socket]") {
+  auto sc = scenarios::parse_scenario(json::parse(R"({"name": "s", "duration_s": 100})"), "<test>");
+  serve::LiveOptions lo;
+  lo.camera_fps = 0;
+  lo.render_backend = "null";
+  serve::LiveTwin twin(sc, lo);
+  serve::HttpServer server(twin, "127.0.0.1");
+  const int port = server.bind(0);
+  REQUIRE(port > 0);
+  twin.start();
+  std::thread th([&] { server.run(); });
+  httplib::Client c("127.0.0.1", port);
+  c.set_read_timeout(5, 0);
+  for (int i = 0; i < 50 && !c.Get("/api/state"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+
+  // max_streams pages that stay connected (each gets an update every 0.1 s)
+  std::atomic<bool> done{false};
+  std::atomic<int> open{0};
+  std::vector<std::thread> pages;
+  for (int i = 0; i < serve::max_streams; ++i)
+    pages.emplace_back([&] {
+      httplib::Client p("127.0.0.1", port);
+      bool counted = false;
+      p.Get("/api/events", [&](const char*, std::size_t) {
+        if (!counted) {
+          counted = true;
+          ++open;
+        }
+        return !done.load();
+      });
+    });
+  for (int i = 0; i < 100 && open.load() < serve::max_streams; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(open.load() == serve::max_streams);
+  auto extra = c.Get("/api/events");
+  REQUIRE(extra);
+  CHECK(extra->status == 503);
+  CHECK(json::parse(extra->body)["allowed"].get<std::string>().find(std::to_string(serve::max_streams)) != std::string::npos);
+  // the rest of the interface still answers
+  CHECK(c.Get("/api/state")->status == 200);
+  done = true;
+  for (auto& p : pages) p.join();
+  // the places are given back when the streams end
+  bool again = false;
+  for (int i = 0; i < 50 && !again; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    std::string first;
+    c.Get("/api/events", [&](const char* d, std::size_t n) {
+      first.append(d, n);
+      return false;
+    });
+    again = first.rfind("event: snapshot", 0) == 0;
+  }
+  CHECK(again);
   twin.stop();
   server.stop();
   th.join();
