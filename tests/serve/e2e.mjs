@@ -133,6 +133,18 @@ try {
     await logHas('problem_solved');
     await page.waitForSelector('#led[data-state="off"]', { timeout: 30_000 });
   });
+  await step('the block-cell and wheel-slip forms send actions the twin accepts', async () => {
+    for (const form of ['#f-block', '#f-slip']) {
+      await page.evaluate(() => { document.getElementById('status').dataset.kind = ''; });
+      await page.click(`${form} button`);
+      await page.waitForSelector('#status[data-kind="ok"]', { timeout: 10_000 });
+    }
+    await page.fill('#f-block input[name="x"]', '99');
+    await page.click('#f-block button');
+    await page.waitForSelector('#status[data-kind="error"]', { timeout: 10_000 });
+    const t = await page.textContent('#status');
+    if (!/\/cell/.test(t)) throw new Error(`status says "${t}"`);
+  });
   await step('reset: back to the scenario\'s start', async () => {
     await page.click('#reset');
     await page.waitForSelector('#slots tr[data-slot="SLOT1"][data-status="free"]', { timeout: 20_000 });
