@@ -6,6 +6,11 @@ project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
 
 option(CARGOTWIN_BUILD_TESTS "build the Catch2 test suite" ON)
 option(CARGOTWIN_WITH_RENDER "build the OSMesa renderer (off: a null backend, no OpenGL)" ON)
+option(CARGOTWIN_SANITIZE "build every target with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(CARGOTWIN_FUZZ "build the libFuzzer targets of tests/fuzz (clang; implies CARGOTWIN_SANITIZE)" OFF)
+if(CARGOTWIN_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "CARGOTWIN_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14")
+endif()
 
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "build type" FORCE)

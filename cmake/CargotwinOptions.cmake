@@ -1,7 +1,16 @@
 # per-target flags: warnings on, no contraction of floating-point expressions (determinism), no fast-math.
+# CARGOTWIN_SANITIZE adds ASan + UBSan (any UB aborts the program); CARGOTWIN_FUZZ adds libFuzzer's
+# coverage instrumentation, so that the fuzz targets see inside the libraries they call.
 function(cargotwin_target_options tgt)
   target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -ffp-contract=off -fno-fast-math)
   target_compile_features(${tgt} PUBLIC cxx_std_20)
+  if(CARGOTWIN_SANITIZE OR CARGOTWIN_FUZZ)
+    target_compile_options(${tgt} PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    target_link_options(${tgt} PUBLIC -fsanitize=address,undefined)
+  endif()
+  if(CARGOTWIN_FUZZ)
+    target_compile_options(${tgt} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
 endfunction()
 
 # cargotwin_library(name) : a static library of the folder's *.cpp (but main.cpp), alias cargotwin::name
