@@ -1,8 +1,11 @@
 #include "hold/layout.hpp"
 
+#include "robot/params.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <filesystem>
 #include <fstream>
@@ -51,6 +54,9 @@ const SlotDef* LayoutDef::slot(const std::string& name) const {
 
 namespace {
 
+constexpr std::uintmax_t k_max_file_bytes = 64u << 20;  // 64 MiB: a scenario, a layout or a products file
+constexpr int k_max_depth = 64;                          // levels of arrays and objects in a JSON document
+
 std::string lower(std::string s) {
   for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
@@ -85,6 +91,8 @@ std::string join(const std::vector<std::string>& v, const std::string& sep = ", 
 }  // namespace
 
 std::string did_you_mean(const std::string& word, const std::vector<std::string>& allowed) {
+  // no name is this long: no hint (and no edit-distance table of a megabyte key)
+  if (word.size() > 64) return "";
   const std::string w = lower(word);
   std::string best;
   std::size_t best_d = std::string::npos;
@@ -119,7 +127,8 @@ void reject_unknown_keys(const json& obj, const std::vector<std::string>& allowe
                          const std::string& pointer, const std::string& context) {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     if (std::find(allowed.begin(), allowed.end(), it.key()) != allowed.end()) continue;
-    std::string msg = "unknown key \"" + it.key() + "\"" + context;
+    const std::string shown = it.key().size() > 60 ? it.key().substr(0, 57) + "..." : it.key();
+    std::string msg = "unknown key \"" + shown + "\"" + context;
     const std::string hint = did_you_mean(it.key(), allowed);
     if (!hint.empty()) msg += " (did you mean \"" + hint + "\"?)";
     msg += "; allowed: " + join(allowed);
@@ -139,6 +148,14 @@ std::string read_text_file(const std::string& path, const std::string& referer, 
     throw InputError(referer, pointer, "file not found: " + path);
   if (std::filesystem::is_directory(path, ec))
     throw InputError(referer, pointer, "is a directory, not a file: " + path);
+  // a device or a pipe (/dev/zero, /dev/stdin) could be read forever
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw InputError(referer, pointer, "is not a regular file: " + path + "; allowed: a JSON file");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw InputError(referer, pointer, "cannot read file: " + path);
+  if (size > k_max_file_bytes)
+    throw InputError(referer, pointer, "file too large: " + path + " has " + std::to_string(size) +
+                                           " bytes; allowed: at most " + std::to_string(k_max_file_bytes));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(referer, pointer, "cannot read file: " + path);
   std::ostringstream ss;
@@ -146,60 +163,92 @@ std::string read_text_file(const std::string& path, const std::string& referer, 
   return ss.str();
 }
 
-json parse_json_text(const std::string& text, const std::string& file) {
-  // track where the parser is, to name a key repeated inside one object (JSON would keep the last
-  // silently, and a repeated "at" or "count" must not pass unnoticed)
+namespace {
+
+// One SAX pass over a JSON text, building nothing: where a syntax error is (its byte), the first key
+// repeated inside one object (JSON would keep the last silently, and a repeated "at" or "count"
+// must not pass unnoticed), and nesting deeper than k_max_depth (every recursive walk over such a
+// document, printing, copying, comparing, would exhaust the stack). Linear in the text, unlike
+// nlohmann's callback parser, which rescans an array for discarded values after each element.
+class StructureCheck final : public json::json_sax_t {
+ public:
+  std::string duplicate_pointer, duplicate_key, deep_pointer;
+  bool failed = false;
+  std::size_t error_byte = 0;
+  std::string error_what, error_token;
+
+  bool null() override { return element(); }
+  bool boolean(bool) override { return element(); }
+  bool number_integer(json::number_integer_t) override { return element(); }
+  bool number_unsigned(json::number_unsigned_t) override { return element(); }
+  bool number_float(json::number_float_t, const json::string_t&) override { return element(); }
+  bool string(json::string_t&) override { return element(); }
+  bool binary(json::binary_t&) override { return element(); }
+  bool start_object(std::size_t) override { return open(false); }
+  bool start_array(std::size_t) override { return open(true); }
+  bool end_object() override { return close(); }
+  bool end_array() override { return close(); }
+  bool key(json::string_t& k) override {
+    auto& top = stack_.back();
+    if (!top.keys.insert(k).second && duplicate_pointer.empty()) {
+      duplicate_pointer = pointer(stack_.size() - 1) + "/" + pointer_token(k);
+      duplicate_key = k;
+    }
+    top.key = k;
+    return true;
+  }
+  bool parse_error(std::size_t byte, const std::string& token, const nlohmann::detail::exception& e) override {
+    failed = true;
+    error_byte = byte;
+    error_token = token;
+    error_what = e.what();
+    return false;
+  }
+
+ private:
   struct Frame {
     bool array = false;
     long index = -1;  // current element, arrays
     std::string key;  // current member, objects
     std::set<std::string> keys;
   };
-  std::vector<Frame> stack;
-  std::string duplicate_pointer, duplicate_key;
-  auto path = [&stack]() {
+  std::vector<Frame> stack_;
+
+  // the pointer of the value the first n frames lead to
+  std::string pointer(std::size_t n) const {
     std::string p;
-    for (std::size_t i = 0; i + 1 < stack.size(); ++i)
-      p += "/" + (stack[i].array ? std::to_string(stack[i].index) : pointer_token(stack[i].key));
+    for (std::size_t i = 0; i < n; ++i)
+      p += "/" + (stack_[i].array ? std::to_string(stack_[i].index) : pointer_token(stack_[i].key));
     return p;
-  };
-  auto element = [&stack]() {
-    if (!stack.empty() && stack.back().array) ++stack.back().index;
-  };
-  json::parser_callback_t cb = [&](int /*depth*/, json::parse_event_t ev, json& parsed) {
-    switch (ev) {
-      case json::parse_event_t::object_start:
-      case json::parse_event_t::array_start:
-        element();
-        stack.push_back(Frame{ev == json::parse_event_t::array_start, -1, {}, {}});
-        break;
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        if (!stack.empty()) stack.pop_back();
-        break;
-      case json::parse_event_t::key: {
-        auto& top = stack.back();
-        const std::string k = parsed.get<std::string>();
-        if (!top.keys.insert(k).second && duplicate_pointer.empty()) {
-          duplicate_pointer = path() + "/" + pointer_token(k);
-          duplicate_key = k;
-        }
-        top.key = k;
-        break;
-      }
-      case json::parse_event_t::value:
-        element();
-        break;
-    }
+  }
+  bool element() {
+    if (!stack_.empty() && stack_.back().array) ++stack_.back().index;
     return true;
-  };
-  json j;
-  try {
-    j = json::parse(text, cb);
-  } catch (const json::parse_error& e) {
+  }
+  bool open(bool array) {
+    element();
+    if (stack_.size() >= static_cast<std::size_t>(k_max_depth)) {
+      deep_pointer = pointer(stack_.size());
+      return false;
+    }
+    stack_.push_back(Frame{array, -1, {}, {}});
+    return true;
+  }
+  bool close() {
+    if (!stack_.empty()) stack_.pop_back();
+    return true;
+  }
+};
+
+}  // namespace
+
+json parse_json_text(const std::string& text, const std::string& file) {
+  StructureCheck check;
+  json::sax_parse(text, &check);
+  if (check.failed) {
     // line and column of the byte where the parser gave up
     std::size_t line = 1, col = 1;
-    const std::size_t upto = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+    const std::size_t upto = std::min<std::size_t>(check.error_byte > 0 ? check.error_byte - 1 : 0, text.size());
     for (std::size_t i = 0; i < upto; ++i) {
       if (text[i] == '\n') {
         ++line;
@@ -208,16 +257,30 @@ json parse_json_text(const std::string& text, const std::string& file) {
         ++col;
       }
     }
-    std::string why = e.what();
-    const auto p = why.find("syntax error");
+    std::string why = check.error_what;
+    // "syntax error ...", or "number overflow parsing '1e999'" (a number no double holds)
+    const auto p = std::min(why.find("syntax error"), why.find("number overflow"));
     why = p == std::string::npos ? why : why.substr(p);
-    throw InputError(file, "", "invalid JSON at line " + std::to_string(line) + ", column " +
-                                   std::to_string(col) + ": " + why);
+    if (why.rfind("number overflow", 0) == 0) {
+      // the parser stops at the number's last character: name its first
+      col -= std::min(col - 1, check.error_token.empty() ? 0 : check.error_token.size() - 1);
+      why += "; allowed: numbers a double holds (|x| < 1.8e308)";
+    }
+    throw InputError(file, "", "invalid JSON at line " + std::to_string(line) + ", column " + std::to_string(col) + ": " + why);
   }
-  if (!duplicate_pointer.empty())
-    throw InputError(file, duplicate_pointer,
-                     "key \"" + duplicate_key + "\" appears twice in the same object; allowed: each key once");
-  return j;
+  if (!check.deep_pointer.empty())
+    throw InputError(file, check.deep_pointer,
+                     "nested more than " + std::to_string(k_max_depth) + " levels deep; allowed: at most " +
+                         std::to_string(k_max_depth) + " levels of arrays and objects");
+  if (!check.duplicate_pointer.empty())
+    throw InputError(file, check.duplicate_pointer,
+                     "key \"" + check.duplicate_key + "\" appears twice in the same object; allowed: each key once");
+  try {
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    // the check above read the same text: not expected, but never an internal error
+    throw InputError(file, "", std::string("invalid JSON: ") + e.what());
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -247,6 +310,10 @@ const std::vector<std::string> k_home_keys = {"cell", "facing"};
 const std::vector<std::string> k_ioport_keys = {"cell", "pickup", "facing"};
 const std::vector<std::string> k_slot_keys = {"name", "cell", "pose", "facing", "permanently_full"};
 constexpr const char* k_headings = "up, down, left, right";
+// a practical bound on the grid: every obstacle is a body of the physics world
+constexpr std::size_t k_max_side = 256;
+// the robot's diameter: the smallest cell it fits in
+double min_cell_m() { return 2.0 * robot::RobotParams{}.chassis_radius_m; }
 
 std::string cell_text(Cell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
 
@@ -277,7 +344,9 @@ struct LayoutParser {
     auto is_int = [](const json& e) {
       return e.is_number_integer() || (e.is_number_float() && std::nearbyint(e.get<double>()) == e.get<double>());
     };
-    if (!v.is_array() || v.size() != 2 || !is_int(v[0]) || !is_int(v[1]))
+    // beyond 1e6 the value cannot be a cell of any grid (and would not fit an int)
+    if (!v.is_array() || v.size() != 2 || !is_int(v[0]) || !is_int(v[1]) || std::fabs(v[0].get<double>()) > 1e6 ||
+        std::fabs(v[1].get<double>()) > 1e6)
       fail(ptr, "must be a cell [x, y] of two integers (column, row), got " + describe_json(v));
     return Cell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
   }
@@ -314,6 +383,8 @@ struct LayoutParser {
 
   void map(LayoutDef& l, const json& m) const {
     if (!m.is_array() || m.empty()) fail("/map", "must be a non-empty array of row strings, got " + describe_json(m));
+    if (m.size() > k_max_side)
+      fail("/map", "has " + std::to_string(m.size()) + " rows; allowed: at most " + std::to_string(k_max_side) + " rows");
     for (std::size_t y = 0; y < m.size(); ++y) {
       const std::string ptr = "/map/" + std::to_string(y);
       if (!m[y].is_string()) fail(ptr, "must be a row string of r, 1, X, got " + describe_json(m[y]));
@@ -333,6 +404,9 @@ struct LayoutParser {
         fail(ptr, msg + "; allowed: r (robot start, free), 1 (free), X (obstacle); commas and spaces are ignored");
       }
       if (row.empty()) fail(ptr, "row has no cells; allowed: a string of r, 1, X");
+      if (row.size() > k_max_side)
+        fail(ptr, "row has " + std::to_string(row.size()) + " cells; allowed: at most " + std::to_string(k_max_side) +
+                      " columns");
       if (y > 0 && row.size() != l.map.front().size())
         fail(ptr, "row has " + std::to_string(row.size()) + " cells but row 0 has " +
                       std::to_string(l.map.front().size()) + "; all rows must have the same length");
@@ -360,6 +434,13 @@ struct LayoutParser {
       const auto& v = j["cell_m"];
       if (!v.is_number() || !(v.get<double>() > 0.0) || !(v.get<double>() <= 10.0))
         fail("/cell_m", "must be a number of metres > 0 and <= 10, got " + describe_json(v));
+      // one cell is the size of the robot (SPEC.md §1): it turns in place inside its cell
+      if (v.get<double>() < min_cell_m()) {
+        char d[32];
+        std::snprintf(d, sizeof d, "%.2f", min_cell_m());
+        fail("/cell_m", "a cell of " + describe_json(v) + " m is smaller than the robot (" + d +
+                            " m across), which turns in place inside one cell; allowed: " + d + " <= cell_m <= 10");
+      }
       l.cell_m = v.get<double>();
     }
 

@@ -416,3 +416,77 @@ TEST_CASE("input helpers: did_you_mean, duplicate keys, syntax errors", "[layout
   CHECK(pointer_token("a/b~c") == "a~1b~0c");
   CHECK(InputError("f.json", "/x", "bad").what() == std::string("f.json: /x: bad"));
 }
+
+TEST_CASE("hostile input: deep nesting, huge keys, devices and huge numbers are input errors", "[layout][helpers][hostile]") {
+  // 200000 levels would overflow the stack of any recursive walk (printing, copying)
+  const std::string deep = std::string(200000, '[') + std::string(200000, ']');
+  try {
+    parse_json_text(deep, "deep.json");
+    FAIL("accepted a document nested 200000 levels deep");
+  } catch (const InputError& e) {
+    CHECK(e.file == "deep.json");
+    std::string p;  // the 65th array: /0 sixty-four times
+    for (int i = 0; i < 64; ++i) p += "/0";
+    CHECK(e.pointer == p);
+    CHECK_THAT(e.problem, Catch::Matchers::Contains("nested more than 64 levels"));
+  }
+  // 64 levels are fine
+  CHECK_NOTHROW(parse_json_text(std::string(64, '[') + std::string(64, ']'), "ok.json"));
+  // an object member nests too: the pointer names the key
+  try {
+    parse_json_text("{\"a\": " + std::string(100, '[') + std::string(100, ']') + "}", "obj.json");
+    FAIL("accepted a deep document");
+  } catch (const InputError& e) {
+    CHECK(e.pointer.rfind("/a/0/0", 0) == 0);
+  }
+
+  // a megabyte key: no hint (no table of a megabyte by the allowed names), a short message
+  const std::string key(1 << 20, 'k');
+  CHECK(did_you_mean(key, {"name", "map"}).empty());
+  json j = json::parse(tf25_json());
+  j[key] = 1;
+  try {
+    parse_layout(j, "big.json", "");
+    FAIL("accepted an unknown key");
+  } catch (const InputError& e) {
+    CHECK(e.problem.size() < 400);
+    CHECK_THAT(e.problem, Catch::Matchers::Contains("unknown key \"kkk"));
+  }
+
+  // a device would be read forever; a directory is not a file
+  CHECK_THROWS_WITH(read_text_file("/dev/zero", "s.json", "/layout"), Catch::Matchers::Contains("is not a regular file"));
+  CHECK_THROWS_WITH(read_text_file("/tmp", "s.json", "/layout"), Catch::Matchers::Contains("is a directory"));
+
+  // a cell coordinate no grid has (and no int holds)
+  j = json::parse(tf25_json());
+  j["slots"][0]["pose"] = json::array({1e30, 1});
+  expect_error(j, "/slots/0/pose", "must be a cell [x, y] of two integers");
+  j["slots"][0]["pose"] = json::array({4294967297LL, 1});
+  expect_error(j, "/slots/0/pose", "must be a cell [x, y] of two integers");
+}
+
+TEST_CASE("physical sense: the robot fits in a cell, the grid has a practical size", "[layout][errors]") {
+  json j = json::parse(tf25_json());
+  j["cell_m"] = 0.39;
+  expect_error(j, "/cell_m", "smaller than the robot (0.40 m across)");
+  j["cell_m"] = 0.40;
+  CHECK_NOTHROW(parse_layout(j, "test.json", ""));
+  j = json::parse(tf25_json());
+  j["map"][0] = "r" + std::string(256, '1');
+  expect_error(j, "/map/0", "at most 256 columns");
+  j = json::parse(tf25_json());
+  for (int i = 0; i < 251; ++i) j["map"].push_back("1111111");
+  expect_error(j, "/map", "257 rows; allowed: at most 256 rows");
+}
+
+TEST_CASE("a number no double holds is an input error with its place, not an internal error", "[layout][helpers][hostile]") {
+  // found by fuzz_layout: nlohmann throws out_of_range (not parse_error) for 1e999
+  try {
+    parse_json_text("{\n  \"cell_m\": 0.5,\n  \"map\": 1e999 }", "big.json");
+    FAIL("accepted 1e999");
+  } catch (const InputError& e) {
+    CHECK(e.file == "big.json");
+    CHECK_THAT(e.problem, Catch::Matchers::Contains("invalid JSON at line 3, column 10: number overflow parsing '1e999'"));
+  }
+  CHECK_THROWS_AS(parse_json_text("[-1e400]", "neg.json"), InputError);
+}
