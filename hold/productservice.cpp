@@ -1,6 +1,8 @@
 #include "hold/productservice.hpp"
 
+
 #include <charconv>
+#include <climits>
 #include <stdexcept>
 #include <string_view>
 
@@ -30,6 +32,12 @@ std::string inner_text(std::string_view payload) {
   while (!s.empty() && s.back() == ' ') s.remove_suffix(1);
   if (s.size() >= 2 && s.front() == '\'' && s.back() == '\'') s = s.substr(1, s.size() - 2);
   return std::string(s);
+}
+
+// an integer JSON number that an int holds
+bool fits_int(const nlohmann::json& v) {
+  if (v.is_number_unsigned()) return v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX);
+  return v.is_number_integer() && v.get<std::int64_t>() >= INT_MIN && v.get<std::int64_t>() <= INT_MAX;
 }
 
 std::optional<int> parse_pid(const std::string& text) {
@@ -72,7 +80,11 @@ ProductService::ProductService(const std::vector<Product>& catalog) {
 int ProductService::create(const Product& p) {
   Product q = p;
   if (q.pid < 0 || !(q.weight_kg > 0.0)) return 0;
-  if (q.pid == 0) q.pid = products_.empty() ? 1 : products_.rbegin()->first + 1;
+  if (q.pid == 0) {
+    // the next free PID: largest + 1, none left above INT_MAX
+    if (!products_.empty() && products_.rbegin()->first == INT_MAX) return 0;
+    q.pid = products_.empty() ? 1 : products_.rbegin()->first + 1;
+  }
   if (!products_.emplace(q.pid, q).second) return 0;
   return q.pid;
 }
@@ -102,7 +114,9 @@ void ProductService::on_message(const sim::Message& m, sim::Bus& bus) {
     const auto j = nlohmann::json::parse(inner_text(m.payload), nullptr, false);
     if (j.is_object() && j.contains("weight") && j["weight"].is_number()) {
       Product p;
-      p.pid = j.contains("productId") && j["productId"].is_number_integer() ? j["productId"].get<int>() : 0;
+      // a productId outside int is refused, never cut down to another PID (-1: refused by create)
+      p.pid = 0;
+      if (j.contains("productId") && j["productId"].is_number_integer()) p.pid = fits_int(j["productId"]) ? j["productId"].get<int>() : -1;
       p.name = j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
       p.weight_kg = j["weight"].get<double>();
       pid = create(p);

@@ -14,7 +14,8 @@
 //
 // createProduct accepts the JSON bare or in single quotes (the original framework's string form).
 // A missing or zero productId is given the next free PID (largest + 1). It is refused (productid(0))
-// when the JSON does not parse, the PID is negative or already taken, or the weight is not > 0.
+// when the JSON does not parse, the PID is negative, beyond INT_MAX or already taken, when no PID
+// is left above the largest, or when the weight is not > 0.
 #include <map>
 #include <optional>
 #include <string>

@@ -413,3 +413,19 @@ TEST_CASE("configuration: MaxLoad from the config, bad values refused", "[cargos
   cfg.max_load_kg = 0;
   CHECK_THROWS_AS(CargoService(hold::testing::tf25_by_hand(), cfg), std::invalid_argument);
 }
+
+TEST_CASE("a look-up answer whose productId an int cannot hold is about no product of ours", "[cargoservice][hostile]") {
+  Rig r;
+  r.ps.set_outage(true);
+  r.load(1);
+  // 4294967297 = 2^32 + 1: cut to an int it would be product 1
+  r.bus.reply("getProductAnswer", "productservice", "cargoservice", R"(product({"productId":4294967297,"name":"a","weight":100}))");
+  r.bus.deliver();
+  CHECK(r.cs.requests()[0].waiting == "product_lookup");
+  CHECK(logged(r.bus, "loadedProduct").empty());
+  CHECK(logged(r.bus, "loadRefused").empty());
+  // the real answer still decides it
+  r.bus.reply("getProductAnswer", "productservice", "cargoservice", R"(product({"productId":1,"name":"a","weight":100}))");
+  r.bus.deliver();
+  CHECK(logged(r.bus, "loadedProduct") == std::vector<std::string>{"loadedProduct: slot(SLOT1)"});
+}

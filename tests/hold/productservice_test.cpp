@@ -121,3 +121,17 @@ TEST_CASE("direct accessors and a catalog with mistakes", "[productservice]") {
   CHECK_THROWS_AS(ProductService({{0, "a", 1.0}}), std::invalid_argument);
   CHECK_THROWS_AS(ProductService({{4, "a", 0.0}}), std::invalid_argument);
 }
+
+TEST_CASE("createProduct: PIDs an int cannot hold are refused, never cut down to another PID", "[productservice][hostile]") {
+  Rig r;
+  // 4294967313 = 2^32 + 17: cut to an int it would be 17
+  CHECK(r.ask("createProduct", R"(product({"productId":4294967313,"name":"big","weight":1}))") == "createdProduct: productid(0)");
+  CHECK(r.ask("createProduct", R"(product({"productId":18446744073709551615,"name":"u","weight":1}))") == "createdProduct: productid(0)");
+  CHECK(r.ps.find(17)->name == "p17");
+  CHECK(r.ps.all().size() == 3);
+  // the largest PID is INT_MAX: there is no next one to give
+  CHECK(r.ask("createProduct", R"(product({"productId":2147483647,"name":"last","weight":1}))") ==
+        "createdProduct: productid(2147483647)");
+  CHECK(r.ask("createProduct", R"(product({"name":"next","weight":1}))") == "createdProduct: productid(0)");
+  CHECK(r.ps.all().size() == 4);
+}
