@@ -274,14 +274,13 @@ struct Checker {
 
 std::vector<ProductDef> products_from_text(const std::string& text, const std::string& path) {
   std::vector<ProductDef> out;
-  std::vector<std::string> where;  // "file: pointer" of each product, for duplicate messages
+  std::map<int, std::string> where;  // PID -> "file pointer" of its product, for duplicate messages
   auto add = [&](ProductDef p, const std::string& f, const std::string& ptr) {
-    for (std::size_t k = 0; k < out.size(); ++k)
-      if (out[k].pid == p.pid)
-        throw InputError(f, ptr + "/productId", "duplicate productId " + std::to_string(p.pid) + " (first at " +
-                                                    where[k] + "); allowed: each productId once");
+    const auto [it, fresh] = where.emplace(p.pid, f + " " + (ptr.empty() ? "/" : ptr));
+    if (!fresh)
+      throw InputError(f, ptr + "/productId", "duplicate productId " + std::to_string(p.pid) + " (first at " +
+                                                  it->second + "); allowed: each productId once");
     out.push_back(std::move(p));
-    where.push_back(f + " " + (ptr.empty() ? "/" : ptr));
   };
 
   const auto first = text.find_first_not_of(" \t\r\n");
@@ -343,6 +342,21 @@ struct ScenarioParser : Checker {
   fs::path base;  // folder that relative paths start from
   ScenarioDef s;
 
+  // the checks between entries (ids, references) compare pairs: keep the lists to a human size
+  void limit(const json& arr, const std::string& ptr, const std::string& what) const {
+    constexpr std::size_t max_entries = 10000;
+    if (arr.size() > max_entries)
+      fail(ptr, "has " + std::to_string(arr.size()) + " entries; allowed: at most " + std::to_string(max_entries) + " " + what);
+  }
+
+  // a file the scenario names must be a regular file: a folder is a mistake, a device or a pipe
+  // (/dev/zero, /dev/stdin) could be read forever
+  void regular_file(const std::string& path, const std::string& ptr) const {
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) fail(ptr, "is a directory, not a file: " + path + "; allowed: a JSON file");
+    if (!fs::is_regular_file(path, ec)) fail(ptr, "is not a regular file: " + path + "; allowed: a JSON file");
+  }
+
   std::string resolve(const std::string& rel) const {
     const fs::path p(rel);
     return (p.is_absolute() ? p : base / p).lexically_normal().string();
@@ -375,6 +389,7 @@ struct ScenarioParser : Checker {
       fail("/layout", msg + "; allowed: a built-in name (" + join(hold::builtin_layout_names()) +
                           "), a path relative to the scenario file, or an inline layout object");
     }
+    regular_file(path, "/layout");
     s.layout = hold::load_layout_file(path);
     s.layout_source = path;
   }
@@ -412,12 +427,14 @@ struct ScenarioParser : Checker {
         fail("/products/file", "products file not found: " + path +
                                    "; allowed: a JSON array of products or JSON lines of the MongoDB export, "
                                    "relative to the scenario file");
+      regular_file(path, "/products/file");
       s.products = load_products_file(path);
       s.products_file = path;
       return;
     }
     if (!v.is_array())
       fail("/products", "must be an array of products or {\"file\": PATH}, got " + describe_json(v));
+    limit(v, "/products", "products (a longer catalog goes in a products file)");
     for (std::size_t i = 0; i < v.size(); ++i) {
       const std::string ptr = "/products/" + std::to_string(i);
       ProductDef p = product(v[i], ptr);
@@ -503,8 +520,8 @@ struct ScenarioParser : Checker {
     };
     switch (d.kind) {
       case ActionKind::request_load:
-        // any integer: a PID unknown to productservice is how unknown_product is tested
-        d.pid = static_cast<int>(integer(need(a, "pid", p, "the product to load"), p + "/pid", INT_MIN, INT_MAX));
+        // a PID is an integer > 0 (SPEC.md §2); one unknown to productservice is how unknown_product is tested
+        d.pid = static_cast<int>(integer(need(a, "pid", p, "the product to load"), p + "/pid", 1, INT_MAX));
         break;
       case ActionKind::deliver_container:
         if (a.contains("pid")) d.pid = static_cast<int>(integer(a["pid"], p + "/pid", 1, INT_MAX));
@@ -527,6 +544,9 @@ struct ScenarioParser : Checker {
       }
       case ActionKind::block_cell:
         d.cell = cell_in(need(a, "cell", p, "[x, y]"), p + "/cell", s.layout);
+        if (!s.layout.free(d.cell))
+          fail(p + "/cell", "cell " + cell_text(d.cell) + " is already an obstacle ('X') of layout \"" + s.layout.name +
+                                "\": blocking it changes nothing; allowed: a free cell");
         duration(false);
         break;
       case ActionKind::wheel_slip:
@@ -566,6 +586,7 @@ struct ScenarioParser : Checker {
     if (!j.contains("timeline")) return;
     const json& v = j["timeline"];
     if (!v.is_array()) fail("/timeline", "must be an array of actions, got " + describe_json(v));
+    limit(v, "/timeline", "actions");
     for (std::size_t i = 0; i < v.size(); ++i) s.timeline.push_back(action(v[i], i));
 
     // a delivered container's mass is its product's weight: the product must exist at some point
@@ -632,6 +653,11 @@ struct ScenarioParser : Checker {
     if (e.contains("by_s")) {
       if (r.outcome == "pending") fail(p + "/by_s", "a pending request has no end time; allowed with by_s: loaded, rejected, failed");
       r.by_s = number(e["by_s"], p + "/by_s", 0, false);
+      // a request cannot end before it is sent
+      const ActionDef* a = s.action(r.request);
+      if (a->at_s && *r.by_s < *a->at_s)
+        fail(p + "/by_s", num_text(*r.by_s) + " s is before request \"" + r.request + "\" is sent (at " +
+                              num_text(*a->at_s) + " s); allowed: by_s >= " + num_text(*a->at_s));
     }
   }
 
@@ -663,7 +689,14 @@ struct ScenarioParser : Checker {
       if (b < a) fail(p + "/between_s", "the window [" + num_text(a) + ", " + num_text(b) + "] ends before it starts; allowed: A <= B");
       m.between_s = std::array<double, 2>{a, b};
     }
-    if (e.contains("after")) m.after = action_ref(e["after"], p + "/after", false);
+    if (e.contains("after")) {
+      m.after = action_ref(e["after"], p + "/after", false);
+      // only messages at or after the action count: a window that closes before it fires sees none
+      const ActionDef* a = s.action(m.after);
+      if (m.between_s && a->at_s && (*m.between_s)[1] < *a->at_s)
+        fail(p + "/between_s", "the window ends at " + num_text((*m.between_s)[1]) + " s, before action \"" + m.after +
+                                   "\" fires (at " + num_text(*a->at_s) + " s); allowed: B >= " + num_text(*a->at_s));
+    }
     if (e.contains("within_s")) {
       if (m.after.empty()) fail(p + "/within_s", "\"within_s\" needs \"after\": the timeline action it counts from");
       m.within_s = number(e["within_s"], p + "/within_s", 0, false);
@@ -761,6 +794,7 @@ struct ScenarioParser : Checker {
     if (!j.contains("expect")) return;
     const json& v = j["expect"];
     if (!v.is_array()) fail("/expect", "must be an array of expectations, got " + describe_json(v));
+    limit(v, "/expect", "expectations");
     for (std::size_t i = 0; i < v.size(); ++i) s.expect.push_back(expectation(v[i], i));
   }
 
@@ -872,6 +906,10 @@ const ActionDef* ScenarioDef::action(const std::string& id) const {
 
 std::vector<ProductDef> load_products_file(const std::string& path) {
   return products_from_text(hold::read_text_file(path, path, ""), path);
+}
+
+std::vector<ProductDef> parse_products_text(const std::string& text, const std::string& file) {
+  return products_from_text(text, file);
 }
 
 ScenarioDef parse_scenario(const json& j, const std::string& file) {

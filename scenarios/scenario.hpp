@@ -179,6 +179,8 @@ const char* default_scenario_json();  // its text (scenarios/default_day.cpp)
 // products of a products file: a JSON array of products, or JSON lines of the MongoDB export
 // (`{"productId": N, "jsonRep": "<product JSON>"}` per line, `_id` and `{"$numberInt": "17"}` allowed)
 std::vector<ProductDef> load_products_file(const std::string& path);
+// the same, from the file's text; `file` names it in errors
+std::vector<ProductDef> parse_products_text(const std::string& text, const std::string& file);
 
 // message ids that `on`, `message`, `robot_halts.after/until` may name: every id the actors log
 // (SPEC.md §2, §4). A new message id of an actor must be added here too.

@@ -2,6 +2,7 @@
 // products files (JSON array, MongoDB JSON lines), layouts by name/file/inline, and bad inputs that
 // each name their JSON pointer and say what is wrong.
 #include <catch2/catch.hpp>
+#include <chrono>
 
 #include "scenarios/scenario.hpp"
 
@@ -664,4 +665,43 @@ TEST_CASE("scenario files: syntax errors and repeated keys", "[scenario][errors]
       CHECK(std::string(e.what()) == "day.json: /timeline/0/at: must be a number >= 0, got \"soon\"");
     }
   }
+}
+
+TEST_CASE("hostile input: lists of inhuman length, a catalog of 200000 products", "[scenario][errors][hostile]") {
+  json j = base();
+  j["timeline"] = json::array();
+  for (int i = 0; i < 10001; ++i) j["timeline"].push_back({{"at", 1}, {"do", "remove_container"}});
+  expect_error(j, "/timeline", "has 10001 entries; allowed: at most 10000 actions");
+  j = base();
+  j["expect"] = json::array();
+  for (int i = 0; i < 10001; ++i) j["expect"].push_back({{"message", "loadedProduct"}});
+  expect_error(j, "/expect", "has 10001 entries; allowed: at most 10000 expectations");
+
+  // a products file of 200000 products parses in moments (the duplicate check is not pairwise),
+  // and a duplicate at its end is still found
+  std::string text = "[";
+  for (int i = 1; i <= 200000; ++i) text += (i > 1 ? "," : "") + std::string("{\"productId\":") + std::to_string(i) + ",\"name\":\"p\",\"weight\":1}";
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK(parse_products_text(text + "]", "many.json").size() == 200000);
+  CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 20);
+  try {
+    parse_products_text(text + ",{\"productId\":7,\"name\":\"again\",\"weight\":2}]", "many.json");
+    FAIL("accepted a duplicate productId");
+  } catch (const InputError& e) {
+    CHECK(e.pointer == "/200000/productId");
+    CHECK_THAT(e.problem, Catch::Matchers::Contains("duplicate productId 7 (first at many.json /6)"));
+  }
+}
+
+TEST_CASE("physical sense: PIDs > 0, blocks on free cells, times not before their trigger", "[scenario][errors]") {
+  expect_error(with_action({{"at", 1}, {"do", "request_load"}, {"pid", 0}}), "/timeline/0/pid", "must be an integer >= 1");
+  expect_error(with_action({{"at", 1}, {"do", "block_cell"}, {"cell", {4, 2}}}), "/timeline/0/cell", "is already an obstacle");
+  CHECK_NOTHROW(parse_scenario(with_action({{"at", 1}, {"do", "block_cell"}, {"cell", {1, 2}}}), k_here));
+  // r1 is sent at 1 s, f1 fires at 2 s
+  expect_error(with_expect({{"request", "r1"}, {"outcome", "rejected"}, {"by_s", 0.5}}), "/expect/0/by_s",
+               "0.5 s is before request \"r1\" is sent (at 1 s); allowed: by_s >= 1");
+  CHECK_NOTHROW(parse_scenario(with_expect({{"request", "r1"}, {"outcome", "rejected"}, {"by_s", 1}}), k_here));
+  expect_error(with_expect({{"message", "sonar_error"}, {"after", "f1"}, {"between_s", {0, 1.5}}}), "/expect/0/between_s",
+               "before action \"f1\" fires (at 2 s); allowed: B >= 2");
+  CHECK_NOTHROW(parse_scenario(with_expect({{"message", "sonar_error"}, {"after", "f1"}, {"between_s", {0, 6}}}), k_here));
 }
