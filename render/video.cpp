@@ -33,7 +33,14 @@ int spawn(const std::vector<std::string>& args, int in_fd, const std::string& er
   posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
   posix_spawn_file_actions_addopen(&fa, 2, err_path.empty() ? "/dev/null" : err_path.c_str(),
                                    O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  const int rc = posix_spawnp(pid, argv[0], &fa, nullptr, argv.data(), environ);
+  // its own process group: a Ctrl-C at the terminal (SIGINT to the foreground group) must not kill
+  // ffmpeg under an interrupted run, which still closes the pipe and finishes its video
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&attr, 0);
+  const int rc = posix_spawnp(pid, argv[0], &fa, &attr, argv.data(), environ);
+  posix_spawnattr_destroy(&attr);
   posix_spawn_file_actions_destroy(&fa);
   return rc;
 }

@@ -48,7 +48,7 @@ struct MediaArgs {
 };
 
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
-           const std::string& controller, bool quiet, const MediaArgs& ma) {
+           const std::string& controller, bool quiet, const MediaArgs& ma, double wall_limit_s) {
   ScenarioDef sc;
   try {
     sc = load(file);
@@ -62,6 +62,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   opt.controller_path = controller;
   opt.progress = !quiet;
   opt.interrupt = &g_interrupt;
+  opt.wall_limit_s = wall_limit_s;
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigaction(SIGINT, &sa, nullptr);
@@ -193,6 +194,9 @@ int cli_main(int argc, char** argv) {
   run->add_option("--fps", ma.fps, "video frames per simulated second (default 30)");
   run->add_option("--size", ma.size, "picture size WxH for the video, snapshots and evidence (default 1280x720)");
   run->add_option("--camera", ma.camera, "overview | top | follow (default overview)");
+  double wall_limit = 0;
+  run->add_option("--wall-limit", wall_limit, "wall-clock limit, s: the run ends as failed when it is reached (default: none)")
+      ->check(CLI::NonNegativeNumber);
 
   std::string snap_file, snap_png, snap_camera = "overview", snap_size = "1280x720";
   double snap_at = 0;
@@ -246,7 +250,7 @@ int cli_main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;
   }
   try {
-    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma);
+    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma, wall_limit);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
     if (batch->parsed()) {

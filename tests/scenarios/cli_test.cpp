@@ -1,0 +1,186 @@
+// The guard rails of `cargotwin run`, for real: the binary is started as a child process and
+// stopped by a signal (SIGINT, SIGTERM, a terminal's Ctrl-C to the whole process group while a
+// video is being encoded), by its wall-clock limit, or by a controller that drives the physics
+// into NaN. Each time the run must end cleanly: a complete report that says why, and no file left
+// half-written (no *.tmp, no *.part.mp4).
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / "cli" / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// a long, uneventful day: it would run for minutes if nothing stopped it (unless, with
+// stop_when_idle, it goes idle)
+fs::path long_scenario(const fs::path& dir, bool stop_when_idle = false) {
+  const fs::path p = dir / "long.json";
+  std::ofstream(p) << R"({ "name": "long", "duration_s": 5000, "stop_when_idle": )" << (stop_when_idle ? "true" : "false") << R"(,
+    "products": [ { "productId": 5, "name": "p5", "weight": 50 } ],
+    "timeline": [ { "id": "r1", "at": 1.0, "do": "request_load", "pid": 5 },
+                  { "at": 2.0, "do": "deliver_container", "pid": 5 } ] })";
+  return p;
+}
+
+// starts the binary with stdout/stderr to files; in a process group of its own when own_group
+pid_t start(const std::vector<std::string>& args, const fs::path& err, bool own_group) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (own_group) setpgid(0, 0);
+    std::freopen("/dev/null", "w", stdout);
+    std::freopen(err.c_str(), "w", stderr);
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(bin.c_str()));
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(bin.c_str(), argv.data());
+    _exit(127);
+  }
+  if (own_group) setpgid(pid, pid);  // either side may win the race; both set the same group
+  return pid;
+}
+
+// waits until the run's progress line appears on stderr (the run loop is going: the signal
+// handlers are in place); false after timeout_s
+bool wait_running(const fs::path& err, double timeout_s) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < timeout_s) {
+    if (slurp(err).find("real time") != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+// exit status of the child (-signal when a signal killed it), waiting at most timeout_s
+int finish(pid_t pid, double timeout_s) {
+  const auto t0 = std::chrono::steady_clock::now();
+  int status = 0;
+  while (waitpid(pid, &status, WNOHANG) == 0) {
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > timeout_s) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      return -1000;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+}
+
+// every file of dir, recursively, whose name says it was never finished
+std::vector<std::string> half_written(const fs::path& dir) {
+  std::vector<std::string> v;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.ends_with(".tmp") || n.ends_with(".part.mp4")) v.push_back(n);
+  }
+  return v;
+}
+
+// the report of an interrupted run: complete, marked interrupted, events readable line by line
+void check_interrupted(const fs::path& out) {
+  REQUIRE(fs::exists(out / "report.json"));
+  const json r = json::parse(slurp(out / "report.json"));
+  CHECK(r.at("interrupted") == true);
+  CHECK(r.at("end_reason") == "interrupted");
+  CHECK(r.at("passed") == false);
+  CHECK(r.at("sim_time_s").get<double>() < 5000);
+  std::istringstream ev(slurp(out / "events.jsonl"));
+  int lines = 0;
+  for (std::string line; std::getline(ev, line); ++lines) CHECK_NOTHROW(json::parse(line));
+  CHECK(lines > 0);
+  CHECK(half_written(out).empty());
+}
+
+}  // namespace
+
+TEST_CASE("SIGINT and SIGTERM end a run cleanly with a report marked interrupted", "[cli][signals][physics]") {
+  for (const int sig : {SIGINT, SIGTERM}) {
+    DYNAMIC_SECTION("signal " << sig) {
+      const fs::path dir = scratch("signal-" + std::to_string(sig));
+      const fs::path out = dir / "out", err = dir / "stderr.txt";
+      const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string()}, err, false);
+      REQUIRE(wait_running(err, 120));
+      kill(pid, sig);
+      const int rc = finish(pid, 120);
+      INFO(slurp(err));
+      CHECK(rc == 1);  // the run did not pass: it was cut short
+      check_interrupted(out);
+    }
+  }
+}
+
+TEST_CASE("Ctrl-C to the whole process group during a video: the report and the video are complete", "[cli][signals][render]") {
+  const fs::path dir = scratch("ctrl-c-video");
+  const fs::path out = dir / "out", err = dir / "stderr.txt";
+  const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string(), "--video", "--size", "160x90", "--fps", "5"},
+                          err, true);
+  REQUIRE(wait_running(err, 120));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // a few frames into the pipe
+  kill(-pid, SIGINT);  // as a terminal does: every process of the foreground group, ffmpeg too
+  const int rc = finish(pid, 120);
+  INFO(slurp(err));
+  CHECK(rc == 1);
+  check_interrupted(out);
+  // the encoder was not killed with the run: the video of what ran is there, under its final name
+  REQUIRE(fs::exists(out / "video.mp4"));
+  CHECK(fs::file_size(out / "video.mp4") > 0);
+}
+
+TEST_CASE("the wall-clock limit of a run ends it as failed, with the reason", "[cli][physics]") {
+  const fs::path dir = scratch("wall-limit");
+  const fs::path out = dir / "out", err = dir / "stderr.txt";
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string(), "--quiet", "--wall-limit", "2"}, err, false);
+  const int rc = finish(pid, 120);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  INFO(slurp(err));
+  CHECK(rc == 1);
+  CHECK(wall < 60);  // far less than the 5000 s scenario would take
+  const json r = json::parse(slurp(out / "report.json"));
+  CHECK(r.at("end_reason") == "wall_limit");
+  CHECK(r.at("failure").get<std::string>().find("wall-clock limit") != std::string::npos);
+  CHECK(r.at("sim_time_s").get<double>() < 5000);
+  CHECK(half_written(out).empty());
+}
+
+TEST_CASE("a controller that drives the physics into NaN: the run fails with the reason, no hang, no crash", "[cli][physics][plugin]") {
+  const fs::path dir = scratch("nan");
+  const fs::path out = dir / "out", err = dir / "stderr.txt";
+  const std::string so = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_nan_controller.so";
+  const pid_t pid = start({"run", long_scenario(dir, true).string(), "--out", out.string(), "--quiet", "--controller", so}, err, false);
+  const int rc = finish(pid, 120);
+  INFO(slurp(err));
+  CHECK(rc == 1);
+  const json r = json::parse(slurp(out / "report.json"));
+  CHECK(r.at("passed") == false);
+  CHECK(r.at("end_reason") == "failed");
+  CHECK(r.at("failure").get<std::string>().find("numerical trouble") != std::string::npos);
+  CHECK(r.at("sim_time_s").get<double>() < 10);  // caught within moments of the NaN (at t = 1 s)
+}
