@@ -322,18 +322,26 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
   auto incident = [&](double t, int pid, const std::string& what) {
     if (reported.insert(pid).second) rec.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
   };
-  auto check_invariants = [&](double t) {
+  // the robot's state broken (NaN) or out of the hold: sets the failure; checked right after every
+  // physics step, before a sensor, a controller or the idle check reads a NaN pose (casting it to a
+  // cell is undefined behaviour)
+  auto robot_blown_up = [&](double t) {
     const auto tr = hw.robot().truth();
     const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps) || !std::isfinite(tr.yaw_rad) ||
         !std::isfinite(chassis.pos[2])) {
       res.failure = "numerical trouble: the robot's state is not finite at t=" + std::to_string(t);
-      return false;
+      return true;
     }
     if (escaped({tr.x_m, tr.y_m, chassis.pos[2]})) {
       res.failure = "numerical trouble: the robot left the hold at t=" + std::to_string(t);
-      return false;
+      return true;
     }
+    return false;
+  };
+  auto check_invariants = [&](double t) {
+    if (robot_blown_up(t)) return false;
+    const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
     // the chassis upright: a robot on its side is a wreck, whatever else happens
     if (chassis.up[2] < std::cos(30.0 * pi / 180)) violate(t, "robot_tipped: the chassis is tilted more than 30 degrees");
@@ -515,6 +523,10 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     }
     if (step == total_steps) break;
     hw.physics_step(cmd);
+    if (robot_blown_up(static_cast<double>(step + 1) * dt)) {
+      end_reason = "failed";
+      break;
+    }
     // contacts: the robot's own doing, or within push_grace_s of a shove (the scenario's doing)
     if (hw.fixture_contacts() > contacts_seen) {
       const bool shoved = pushed && t - last_push_t <= push_grace_s;
