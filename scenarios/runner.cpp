@@ -95,6 +95,10 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
 
   // the controller: the built-in cargo logic, or a library
   sim::Bus bus;
+  // declared before the controller, so destroyed after it: a library controller detaches itself
+  // from the bus when destroyed, and the bus then still asks every attached actor its name
+  // (the sanitizer build found a stack-use-after-scope here)
+  Client client;
   std::unique_ptr<sim::Controller> ctl;
   hold::CargoController* cargo = nullptr;
   nlohmann::json ccfg;
@@ -135,7 +139,6 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     ctl = sim::load_controller_library(opt.controller_path, "cargoservice");
   }
   ctl->configure(ccfg);
-  Client client;
   bus.attach(&client);
   ctl->start(bus);
 
@@ -322,6 +325,12 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
   auto incident = [&](double t, int pid, const std::string& what) {
     if (reported.insert(pid).second) rec.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
   };
+  // the grid column (row) of a coordinate in m; -1 for one no cell holds (NaN after a blow-up:
+  // casting it to int would be undefined behaviour, found by the sanitizer build)
+  auto cell_of = [&](double m) {
+    const double c = std::floor(m / sc.layout.cell_m);
+    return std::isfinite(c) && std::fabs(c) < 1e6 ? static_cast<int>(c) : -1;
+  };
   // the robot's state broken (NaN) or out of the hold: sets the failure; checked right after every
   // physics step, before a sensor, a controller or the idle check reads a NaN pose (casting it to a
   // cell is undefined behaviour)
@@ -481,7 +490,7 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
           requests_done = requests_done && !cargo->cargorobot().busy() && !cargo->basicrobot().busy();
         }
         const auto tr = hw.robot().truth();
-        const int cx = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m)), cy = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+        const int cx = cell_of(tr.x_m), cy = cell_of(tr.y_m);
         const bool home = cx == sc.layout.home.x && cy == sc.layout.home.y && tr.speed_mps < 0.01;
         if (spent && requests_done && home && bus.idle()) {
           if (idle_since < 0) idle_since = t;
@@ -585,8 +594,8 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
   fin.x_m = tr.x_m;
   fin.y_m = tr.y_m;
   fin.yaw_deg = tr.yaw_rad * 180.0 / pi;
-  fin.cell_x = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m));
-  fin.cell_y = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+  fin.cell_x = cell_of(tr.x_m);
+  fin.cell_y = cell_of(tr.y_m);
   const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
   fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
   res.fixture_contacts = hw.fixture_contacts();
