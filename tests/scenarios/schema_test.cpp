@@ -68,7 +68,7 @@ std::vector<Place> places() {
   out.push_back({"scenario", "", [](const json& e) { return e; }, "", accepted.at("scenario")});
   out.push_back({"config", "config", [](const json& e) { json j = base(); j["config"] = e; return j; }, "/config",
                  accepted.at("config")});
-  out.push_back({"product", "product", [](const json& e) { json j = base(); j["products"] = {e}; return j; },
+  out.push_back({"product", "product", [](const json& e) { json j = base(); j["products"] = json::array({e}); return j; },
                  "/products/0", accepted.at("product")});
   out.push_back({"products_file", "products_file", [](const json& e) { json j = base(); j["products"] = e; return j; },
                  "/products", accepted.at("products_file")});
@@ -77,7 +77,7 @@ std::vector<Place> places() {
                    [](const json& e) { json j = base(); j["timeline"].push_back(e); return j; }, "/timeline/2",
                    accepted.at("action/" + k)});
   for (const std::string f : {"request", "message", "robot_halts", "final"})
-    out.push_back({"expect/" + f, "expect_" + f, [](const json& e) { json j = base(); j["expect"] = {e}; return j; },
+    out.push_back({"expect/" + f, "expect_" + f, [](const json& e) { json j = base(); j["expect"] = json::array({e}); return j; },
                    "/expect/0", accepted.at("expect/" + f)});
   out.push_back({"robot_halts", "robot_halts",
                  [](const json& e) { json j = base(); j["expect"] = {{{"robot_halts", e}}}; return j; },
@@ -98,7 +98,7 @@ std::vector<Place> places() {
                  layout.at("home")});
   out.push_back({"ioport", "layout_ioport", in_tf25([](json& l, const json& e) { l["ioport"] = e; }), "/layout/ioport",
                  layout.at("ioport")});
-  out.push_back({"slot", "layout_slot", in_tf25([](json& l, const json& e) { l["slots"] = {e}; }), "/layout/slots/0",
+  out.push_back({"slot", "layout_slot", in_tf25([](json& l, const json& e) { l["slots"] = json::array({e}); }), "/layout/slots/0",
                  layout.at("slot")});
   return out;
 }
