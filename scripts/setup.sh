@@ -11,3 +11,6 @@ $SUDO apt-get install -y --no-install-recommends \
   libbullet-dev libeigen3-dev libosmesa6-dev \
   nlohmann-json3-dev catch2 libcli11-dev libstb-dev \
   ffmpeg fonts-dejavu-core
+# the sanitizer build and the fuzz targets (scripts/sanitize.sh): clang, its runtimes (libFuzzer,
+# ASan, UBSan) and llvm-symbolizer for readable reports
+$SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev llvm-14

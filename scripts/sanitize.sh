@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# hostile input and runtime faults, as CI runs them: a clang build with AddressSanitizer and
+# UndefinedBehaviorSanitizer (build-asan/, only the tests, the command and the fuzz targets); the
+# unit tests and a few scenarios under the sanitizers; then each fuzz target for FUZZ_SECONDS
+# (default 60), two at a time.
+# usage: scripts/sanitize.sh            (after scripts/setup.sh; from anywhere)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=build-asan
+fuzz_seconds="${FUZZ_SECONDS:-60}"
+CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -DCARGOTWIN_SANITIZE=ON -DCARGOTWIN_FUZZ=ON > /dev/null
+cmake --build "$build" -j2 --target cargotwin test_sim test_robot test_hold test_scenarios test_render \
+  test_plugin_controller test_nan_controller fuzz_scenario fuzz_layout fuzz_products fuzz_payload
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
+export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer
+# the unit tests (every Catch2 test) and a few scenarios of the catalog; not the batch test, whose
+# 2 s limit per run the sanitizers' slowdown exceeds
+ctest --test-dir "$build" --output-on-failure -j2 \
+  -R '^(sim|robot|hold|render|scenarios)/|^catalog/(default-day|sonar-fault-while-carrying|mongodb-products|faults/motor-stall-carrying)$' \
+  -E 'batch: runs in parallel'
+# the fuzz targets, two at a time
+scripts/fuzz.sh "$build" "$fuzz_seconds" scenario layout &
+a=$!
+scripts/fuzz.sh "$build" "$fuzz_seconds" products payload &
+b=$!
+status=0
+wait $a || status=1
+wait $b || status=1
+exit $status
