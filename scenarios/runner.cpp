@@ -87,9 +87,12 @@ struct Run::Impl {
   std::unique_ptr<hold::HoldWorld> hw_owned;
   hold::HoldWorld& hw;
   sim::Bus bus;
+  // declared before the controller, so destroyed after it: a library controller detaches itself
+  // from the bus when destroyed, and the bus then still asks every attached actor its name
+  // (the sanitizer build found a stack-use-after-scope here)
+  Client client;
   std::unique_ptr<sim::Controller> ctl;
   hold::CargoController* cargo = nullptr;
-  Client client;
 
   // the runner's own view of the catalog (a delivered container weighs what its product weighs)
   std::map<int, double> weight_of;
@@ -353,18 +356,32 @@ struct Run::Impl {
   void incident(double t, int pid, const std::string& what) {
     if (reported.insert(pid).second) res.record.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
   }
-  bool check_invariants(double t) {
+  // the grid column (row) of a coordinate in m; -1 for one no cell holds (NaN after a blow-up:
+  // casting it to int would be undefined behaviour, found by the sanitizer build)
+  int cell_of(double m) const {
+    const double c = std::floor(m / sc.layout.cell_m);
+    return std::isfinite(c) && std::fabs(c) < 1e6 ? static_cast<int>(c) : -1;
+  }
+  // the robot's state broken (NaN) or out of the hold: sets the failure; checked right after every
+  // physics step, before a sensor, a controller or the idle check reads a NaN pose (casting it to a
+  // cell is undefined behaviour)
+  bool robot_blown_up(double t) {
     const auto tr = hw.robot().truth();
     const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!std::isfinite(tr.x_m) || !std::isfinite(tr.y_m) || !std::isfinite(tr.v_mps) || !std::isfinite(tr.yaw_rad) ||
         !std::isfinite(chassis.pos[2])) {
       res.failure = "numerical trouble: the robot's state is not finite at t=" + std::to_string(t);
-      return false;
+      return true;
     }
     if (escaped({tr.x_m, tr.y_m, chassis.pos[2]})) {
       res.failure = "numerical trouble: the robot left the hold at t=" + std::to_string(t);
-      return false;
+      return true;
     }
+    return false;
+  }
+  bool check_invariants(double t) {
+    if (robot_blown_up(t)) return false;
+    const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
     // the chassis upright: a robot on its side is a wreck, whatever else happens
     if (chassis.up[2] < std::cos(30.0 * pi / 180)) violate(t, "robot_tipped: the chassis is tilted more than 30 degrees");
@@ -501,7 +518,7 @@ struct Run::Impl {
           requests_done = requests_done && !cargo->cargorobot().busy() && !cargo->basicrobot().busy();
         }
         const auto tr = hw.robot().truth();
-        const int cx = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m)), cy = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+        const int cx = cell_of(tr.x_m), cy = cell_of(tr.y_m);
         const bool home = cx == sc.layout.home.x && cy == sc.layout.home.y && tr.speed_mps < 0.01;
         if (spent && requests_done && home && bus.idle()) {
           if (idle_since < 0) idle_since = t;
@@ -550,6 +567,11 @@ struct Run::Impl {
       return false;
     }
     hw.physics_step(cmd);
+    if (robot_blown_up(static_cast<double>(step + 1) * dt)) {
+      end_reason = "failed";
+      done = true;
+      return false;
+    }
     // contacts: the robot's own doing, or within push_grace_s of a shove (the scenario's doing)
     if (hw.fixture_contacts() > contacts_seen) {
       const bool shoved = pushed && t - last_push_t <= push_grace_s;
@@ -613,8 +635,8 @@ struct Run::Impl {
     fin.x_m = tr.x_m;
     fin.y_m = tr.y_m;
     fin.yaw_deg = tr.yaw_rad * 180.0 / pi;
-    fin.cell_x = static_cast<int>(std::floor(tr.x_m / sc.layout.cell_m));
-    fin.cell_y = static_cast<int>(std::floor(tr.y_m / sc.layout.cell_m));
+    fin.cell_x = cell_of(tr.x_m);
+    fin.cell_y = cell_of(tr.y_m);
     const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
     fin.heading = std::abs(yaw) < pi / 4 ? "right" : std::abs(yaw) > 3 * pi / 4 ? "left" : yaw > 0 ? "down" : "up";
     res.fixture_contacts = hw.fixture_contacts();

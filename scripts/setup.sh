@@ -16,3 +16,6 @@ $SUDO apt-get install -y --no-install-recommends \
 # version of package-lock.json (npm ci: node_modules/ in the repository's root)
 $SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium
 (cd "$(dirname "$0")/.." && npm ci --no-audit --no-fund)
+# the sanitizer build and the fuzz targets (scripts/sanitize.sh): clang, its runtimes (libFuzzer,
+# ASan, UBSan) and llvm-symbolizer for readable reports
+$SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev llvm-14

@@ -39,8 +39,17 @@ endforeach()
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
 target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})
 set_target_properties(test_plugin_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+# a broken controller (NaN wheel speeds): the guard rails must end its run as failed, with the reason
+add_library(test_nan_controller MODULE scenarios/nan_controller.c)
+target_include_directories(test_nan_controller PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(test_nan_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 if(TARGET test_scenarios)
-  add_dependencies(test_scenarios cargotwin test_plugin_controller)
+  add_dependencies(test_scenarios cargotwin test_plugin_controller test_nan_controller)
+endif()
+
+# libFuzzer targets (CARGOTWIN_FUZZ=ON, clang only)
+if(CARGOTWIN_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 # the browser test of `cargotwin serve`: Debian's chromium driven by playwright-core (both installed
