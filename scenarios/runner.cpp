@@ -514,6 +514,7 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
       rec.trace.push_back(sample(t));
     }
     if (step == total_steps) break;
+    if (opt.on_physics_step) opt.on_physics_step(hw, cmd);
     hw.physics_step(cmd);
     // contacts: the robot's own doing, or within push_grace_s of a shove (the scenario's doing)
     if (hw.fixture_contacts() > contacts_seen) {

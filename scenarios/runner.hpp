@@ -26,6 +26,14 @@
 #include "scenarios/scenario.hpp"
 #include "sim/scene.hpp"
 
+namespace cargotwin::hold {
+class HoldWorld;
+}
+
+namespace cargotwin::sim {
+struct Commands;
+}
+
 namespace cargotwin::scenarios {
 
 struct RunOptions {
@@ -41,6 +49,9 @@ struct RunOptions {
   std::function<void(double t, const sim::Message&, const sim::SceneView&)> on_hold_change;
   // keep a rolling copy of the last seconds of frames, for failure evidence (0 = off)
   double keep_last_s = 0;
+  // called just before every physics step with the world and the commands about to act on it
+  // (benchmarks record the commands to replay them without the twin); read-only
+  std::function<void(const hold::HoldWorld&, const sim::Commands&)> on_physics_step;
 };
 
 struct RunResult {

@@ -11,3 +11,5 @@ $SUDO apt-get install -y --no-install-recommends \
   libbullet-dev libeigen3-dev libosmesa6-dev \
   nlohmann-json3-dev catch2 libcli11-dev libstb-dev \
   ffmpeg fonts-dejavu-core
+# for the benchmarks only: MuJoCo, the peer engine of bench/twin_bench, and valgrind (callgrind) for bench/run.sh
+$SUDO apt-get install -y --no-install-recommends libmujoco-dev valgrind
