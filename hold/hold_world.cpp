@@ -148,12 +148,15 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
     last_contact_what_ = what;
     ++fixture_contacts_;
   };
-  for (const auto& b : robot_->bodies())
-    for (const auto& o : world_->contacts(b))
+  // each robot body's contacts, asked once (the floor is always among them: a wheel stands on it)
+  const sim::BodyId parts[3] = {robot_->chassis(), robot_->wheel(robot::Wheel::left), robot_->wheel(robot::Wheel::right)};
+  for (int i = 0; i < 3; ++i) world_->contacts(parts[i], touching_[i]);
+  for (const auto& list : touching_)
+    for (const auto& o : list)
       for (const auto& f : fixtures_)
         if (f.body == o && f.role != "floor") touched(f.role + (f.slot.empty() ? "" : "." + f.slot));
-  for (const auto& b : robot_->bodies())
-    for (const auto& o : world_->contacts(b))
+  for (const auto& list : touching_)
+    for (const auto& o : list)
       for (const auto& [cell, id] : blocks_)
         if (id == o) touched("block." + std::to_string(cell.x) + "_" + std::to_string(cell.y));
 }

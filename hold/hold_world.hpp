@@ -142,6 +142,7 @@ class HoldWorld {
   int fixture_contacts_ = 0;
   std::string last_contact_what_;
   sim::Vec3 sonar_pos_{0, 0, 0};
+  std::vector<sim::BodyId> touching_[3];  // the robot's bodies' contacts at the latest step (reused storage)
 };
 
 }  // namespace cargotwin::hold

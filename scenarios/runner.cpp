@@ -322,6 +322,7 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
   auto incident = [&](double t, int pid, const std::string& what) {
     if (reported.insert(pid).second) rec.incidents.push_back({tr6(t), what + " (after a push_robot: reported, not a violation)"});
   };
+  std::vector<hold::ContainerPlace> places;  // by container index, reused from step to step
   auto check_invariants = [&](double t) {
     const auto tr = hw.robot().truth();
     const auto chassis = hw.world().pose(hw.robot().chassis());
@@ -337,8 +338,12 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
     if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
     // the chassis upright: a robot on its side is a wreck, whatever else happens
     if (chassis.up[2] < std::cos(30.0 * pi / 180)) violate(t, "robot_tipped: the chassis is tilted more than 30 degrees");
-    std::map<std::string, int> per_slot;
-    for (const auto& k : hw.containers()) {
+    // each container's place, judged once per step (the slot checks below reuse it)
+    const auto& ks = hw.containers();
+    places.resize(ks.size());
+    for (std::size_t i = 0; i < ks.size(); ++i) {
+      const auto& k = ks[i];
+      places[i] = hold::ContainerPlace{};
       if (!k.present) continue;
       const auto pose = hw.world().pose(k.body);
       const auto& p = pose.pos;
@@ -351,20 +356,29 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
                       std::to_string(p[0]) + "," + std::to_string(p[1]) + "," + std::to_string(p[2]) + ")";
         return false;
       }
-      const auto pl = hw.place(k);
-      const std::string at = " at (" + std::to_string(p[0]) + "," + std::to_string(p[1]) + ")";
+      const auto& pl = places[i] = hw.place(k);
+      // the text only when something is wrong (formatting doubles costs more than the checks)
+      auto at = [&] { return " at (" + std::to_string(p[0]) + "," + std::to_string(p[1]) + ")"; };
       if (pl.where == hold::ContainerPlace::floor) {
-        const std::string what = "container_lost: container " + std::to_string(k.pid) + " is on the floor" + at;
+        const std::string what = "container_lost: container " + std::to_string(k.pid) + " is on the floor" + at();
         if (pushed) incident(t, k.pid, what);
         else violate(t, what);
       }
       if (pl.tipped) {
-        const std::string what = "container_tipped: container " + std::to_string(k.pid) + " tipped over" + at;
+        const std::string what = "container_tipped: container " + std::to_string(k.pid) + " tipped over" + at();
         if (pushed) incident(t, k.pid, what);
         else violate(t, what);
       }
-      if (pl.where == hold::ContainerPlace::in_slot) ++per_slot[pl.slot_name];
     }
+    // two containers in one slot (reported by slot name, in name order); the map only when it happens
+    bool shared = false;
+    for (std::size_t i = 0; i < ks.size(); ++i)
+      for (std::size_t j = i + 1; j < ks.size() && places[i].where == hold::ContainerPlace::in_slot; ++j)
+        shared = shared || (places[j].where == hold::ContainerPlace::in_slot && places[j].slot_name == places[i].slot_name);
+    std::map<std::string, int> per_slot;
+    if (shared)
+      for (const auto& pl : places)
+        if (pl.where == hold::ContainerPlace::in_slot) ++per_slot[pl.slot_name];
     for (const auto& [s, n] : per_slot)
       if (n > 1) violate(t, "slot_double: " + s + " holds " + std::to_string(n) + " containers");
     if (cargo) {
@@ -375,9 +389,9 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
           sum += s.weight_kg;
           // the logical hold must match the physical one
           bool there = false;
-          for (const auto& k : hw.containers()) {
-            const auto pl = hw.place(k);
-            if (k.present && k.pid == s.pid.value_or(-1) && pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) there = true;
+          for (std::size_t i = 0; i < ks.size(); ++i) {
+            const auto& pl = places[i];
+            if (ks[i].present && ks[i].pid == s.pid.value_or(-1) && pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) there = true;
           }
           if (!there) violate(t, "slot_mismatch: " + s.name + " is occupied by PID " + std::to_string(s.pid.value_or(0)) + " but no such container rests in it");
         }

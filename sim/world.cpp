@@ -349,6 +349,12 @@ RayHit World::ray_cast(const Vec3& from, const Vec3& to, const std::vector<BodyI
 
 std::vector<BodyId> World::contacts(BodyId id) const {
   std::vector<BodyId> out;
+  contacts(id, out);
+  return out;
+}
+
+void World::contacts(BodyId id, std::vector<BodyId>& out) const {
+  out.clear();
   const auto* me = impl_->get(id).body.get();
   auto& d = impl_->dispatcher;
   for (int i = 0; i < d.getNumManifolds(); ++i) {
@@ -368,7 +374,6 @@ std::vector<BodyId> World::contacts(BodyId id) const {
     for (auto& e : out) dup = dup || e == o;
     if (!dup) out.push_back(o);
   }
-  return out;
 }
 
 std::vector<BodyId> World::bodies() const {

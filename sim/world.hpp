@@ -131,6 +131,7 @@ class World {
   RayHit ray_cast(const Vec3& from, const Vec3& to, const std::vector<BodyId>& ignore = {}) const;
   // bodies in contact with id (contact points with non-negative-impulse), by id
   std::vector<BodyId> contacts(BodyId id) const;
+  void contacts(BodyId id, std::vector<BodyId>& out) const;  // the same, into out (cleared first)
   // every live body, in creation order
   std::vector<BodyId> bodies() const;
 
