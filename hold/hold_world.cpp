@@ -189,6 +189,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     // pull along the robot's axis; sideways the clamp holds the container where it was found
     world_->set_servo(*clamp_, 0, 0.0, p.gripper_speed_m_s, p.gripper_max_force_n);
     world_->lock_axis(*clamp_, 1, world_->servo_position(*clamp_, 1));
+    world_->allow_sleep(containers_[static_cast<std::size_t>(found)].body, false);  // awake while handled
     clamped_ = found;
     gripper_state_ = sim::GripperState::taking;
     gripper_detail_.clear();
@@ -243,6 +244,8 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     }
   } else if (gripper_state_ == sim::GripperState::releasing) {
     if (x > reach - 0.008) {
+      // set down in its bay: once at rest it may sleep (out of the solver until something touches it)
+      world_->allow_sleep(containers_[static_cast<std::size_t>(clamped_)].body, true);
       world_->remove_joint(*clamp_);
       clamp_.reset();
       clamped_ = -1;

@@ -83,6 +83,9 @@ struct World::Impl {
     return joints[id.index];
   }
   JointId add_joint(std::unique_ptr<btTypedConstraint> c, BodyId a, BodyId b, bool collide) {
+    // a joint wakes a sleeping body up (a container resting at the port, clamped by the gripper)
+    for (BodyId id : {a, b})
+      if (!get(id).body->isStaticObject()) get(id).body->activate(true);
     world.addConstraint(c.get(), !collide);
     for (std::uint32_t i = 0; i < joints.size(); ++i)
       if (!joints[i].joint) {
@@ -160,8 +163,8 @@ BodyId World::add_body(const BodyDef& def) {
   info.m_linearDamping = def.linear_damping;
   info.m_angularDamping = def.angular_damping;
   slot.body = std::make_unique<btRigidBody>(info);
-  // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message); static ones
-  // keep their AABBs, which need no update (see setForceUpdateAllAabbs below)
+  // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message) unless
+  // allow_sleep says so; static ones keep their AABBs, which need no update (see setForceUpdateAllAabbs)
   if (def.mass > 0) slot.body->setActivationState(DISABLE_DEACTIVATION);
   // friction anchors: a sticking contact keeps its anchor point, so a held wheel or a resting box
   // does not creep under a steady sideways load (velocity-only friction lets it drift)
@@ -325,6 +328,18 @@ void World::set_friction_anchor(BodyId id, bool on) {
   auto* b = impl_->get(id).body.get();
   const int f = b->getCollisionFlags();
   b->setCollisionFlags(on ? (f | btCollisionObject::CF_HAS_FRICTION_ANCHOR) : (f & ~btCollisionObject::CF_HAS_FRICTION_ANCHOR));
+}
+
+void World::allow_sleep(BodyId id, bool allowed) {
+  auto* b = impl_->get(id).body.get();
+  if (b->isStaticObject()) return;
+  if (allowed) {
+    b->setSleepingThresholds(0.005, 0.01);  // m/s, rad/s; Bullet's defaults (0.8, 1.0) would freeze a slow slide
+    b->forceActivationState(ACTIVE_TAG);    // asleep only after 2 s at rest from now on
+    b->setDeactivationTime(0);
+  } else {
+    b->forceActivationState(DISABLE_DEACTIVATION);
+  }
 }
 
 void World::set_friction(BodyId id, double mu) { impl_->get(id).body->setFriction(mu); }

@@ -123,6 +123,11 @@ class World {
   Vec3 angular_velocity_in(BodyId id, BodyId frame) const;
   void apply_force(BodyId id, const Vec3& force_hold, const Vec3& at_local);
   void apply_impulse(BodyId id, const Vec3& impulse_hold);     // N*s at the centre of mass
+  // Dynamic bodies are created awake for good (a robot waiting for a message must not freeze).
+  // allow_sleep(id, true) lets one sleep once left at rest (below 5 mm/s and 0.01 rad/s for 2 s):
+  // it then stays where it is and costs the solver nothing until a moving body touches it or a
+  // joint is attached to it; allow_sleep(id, false) wakes it up for good again.
+  void allow_sleep(BodyId id, bool allowed);
   void set_friction(BodyId id, double mu);
   void set_friction_anchor(BodyId id, bool on);
   double friction(BodyId id) const;
