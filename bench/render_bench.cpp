@@ -9,7 +9,7 @@
 //    1280x720: rendered and encoded by ffmpeg while the run goes).
 // Each figure is measured REPEATS times; median, min and max are printed.
 //
-// usage: render_bench [REPEATS] [FRAMES]   (defaults 3 and 200; REPEATS 0 skips nothing but the runs)
+// usage: render_bench [REPEATS] [FRAMES] [RUNS]   (defaults 3, 200 and 1; RUNS 0 skips part 2, the whole runs)
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -79,6 +79,7 @@ double rtf(const scenarios::ScenarioDef& sc, const std::optional<scenarios::Medi
 int main(int argc, char** argv) {
   const int repeats = argc > 1 ? std::atoi(argv[1]) : 3;
   const int frames = argc > 2 ? std::atoi(argv[2]) : 200;
+  const bool runs = argc > 3 ? std::atoi(argv[3]) != 0 : true;
   if (repeats < 1 || frames < 1) {
     std::fprintf(stderr, "render_bench: usage: render_bench [REPEATS >= 1] [FRAMES >= 1]\n");
     return 2;
@@ -152,6 +153,7 @@ int main(int argc, char** argv) {
   }
 
   // 2. whole runs of the default day
+  if (!runs) return 0;
   const std::string out = (std::filesystem::temp_directory_path() / "cargotwin-render-bench").string();
   std::printf("the default day, real-time factor (simulated s / wall s):\n");
   {
