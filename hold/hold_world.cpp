@@ -327,30 +327,32 @@ int HoldWorld::container_at_ioport() const {
 ContainerPlace HoldWorld::place(const Container& k) const {
   ContainerPlace pl;
   if (!k.present) return pl;
-  const auto pose = world_->pose(k.body);
-  pl.tipped = pose.up[2] < std::cos(25.0 * pi / 180);
+  // the position and the body's z axis only (pose() also works out a quaternion and a yaw): the
+  // monitor asks this for every container at every physics step
+  const sim::Vec3 pos = world_->to_world(k.body, {0, 0, 0});
+  pl.tipped = world_->to_world_dir(k.body, {0, 0, 1})[2] < std::cos(25.0 * pi / 180);
   const auto& L = cfg_.layout;
   const double c = L.cell_m, h = container_height_m();
   auto in_cell = [&](const Cell& cell) {
-    return pose.pos[0] > cell.x * c && pose.pos[0] < (cell.x + 1) * c && pose.pos[1] > cell.y * c && pose.pos[1] < (cell.y + 1) * c;
+    return pos[0] > cell.x * c && pos[0] < (cell.x + 1) * c && pos[1] > cell.y * c && pos[1] < (cell.y + 1) * c;
   };
   const std::size_t idx = static_cast<std::size_t>(&k - containers_.data());
   if (clamped_ >= 0 && idx == static_cast<std::size_t>(clamped_)) {
     pl.where = gripper_state_ == sim::GripperState::holding ? ContainerPlace::robot : ContainerPlace::moving;
     return pl;
   }
-  if (in_cell(L.ioport_cell) && std::abs(pose.pos[2] - (ioport_bed_top_m() + h / 2)) < 0.03) {
+  if (in_cell(L.ioport_cell) && std::abs(pos[2] - (ioport_bed_top_m() + h / 2)) < 0.03) {
     pl.where = ContainerPlace::ioport;
     return pl;
   }
   for (const auto& s : L.slots)
-    if (!s.permanently_full && in_cell(s.cell) && std::abs(pose.pos[2] - (slot_bed_top_m() + h / 2)) < 0.03) {
+    if (!s.permanently_full && in_cell(s.cell) && std::abs(pos[2] - (slot_bed_top_m() + h / 2)) < 0.03) {
       pl.where = ContainerPlace::in_slot;
       pl.slot_name = s.name;
       return pl;
     }
-  const auto rp = world_->pose(robot_->chassis()).pos;
-  if (std::hypot(pose.pos[0] - rp[0], pose.pos[1] - rp[1]) < 0.2 && pose.pos[2] > deck_top_m()) {
+  const auto rp = world_->to_world(robot_->chassis(), {0, 0, 0});
+  if (std::hypot(pos[0] - rp[0], pos[1] - rp[1]) < 0.2 && pos[2] > deck_top_m()) {
     pl.where = ContainerPlace::robot;
     return pl;
   }
@@ -385,7 +387,7 @@ void HoldWorld::set_sonar_fault(SonarFault f, double sigma_cm) {
 void HoldWorld::push_robot(double ix, double iy) { world_->apply_impulse(robot_->chassis(), {ix, iy, 0}); }
 
 bool HoldWorld::robot_cell_free() const {
-  const auto p = world_->pose(robot_->chassis()).pos;
+  const auto p = world_->to_world(robot_->chassis(), {0, 0, 0});
   const double c = cfg_.layout.cell_m;
   return cfg_.layout.free({static_cast<int>(std::floor(p[0] / c)), static_cast<int>(std::floor(p[1] / c))});
 }
