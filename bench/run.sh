@@ -74,10 +74,11 @@ for i in $(seq "$BATCH_REPEATS"); do
   for j in 1 2; do
     rm -rf "$TMP/batch"
     t0=$(now)
-    "$CT" batch scenarios/catalog -j$j --out "$TMP/batch" >"$TMP/batch.log" 2>&1 || log "batch -j$j: some runs failed (see below)"
+    /usr/bin/time -f '%U %S' -o "$TMP/cpu" "$CT" batch scenarios/catalog -j$j --out "$TMP/batch" >"$TMP/batch.log" 2>&1 ||
+      log "batch -j$j: some runs failed (see below)"
     t1=$(now)
     passed=$(grep -c '"passed": true' "$TMP/batch/summary.json" || true)
-    echo "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }') $(json_sum sim_time_s "$TMP/batch/summary.json") $passed" >>"$TMP/batch-j$j"
+    echo "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }') $(json_sum sim_time_s "$TMP/batch/summary.json") $passed $(tail -1 "$TMP/cpu" | awk '{ print $1 + $2 }')" >>"$TMP/batch-j$j"
   done
 done
 
@@ -162,7 +163,13 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
     echo "| catalog -j$j, wall | $(col 1 "$TMP/batch-j$j" | stats %.2f) | s |"
     echo "| catalog -j$j, real-time factor (sum of simulated s / wall s) | $(awk '{ print $2 / $1 }' "$TMP/batch-j$j" | stats %.0f) | x |"
   done
+  for j in 1 2; do
+    echo "| catalog -j$j, CPU time of the batch and its runs (user + system) | $(col 4 "$TMP/batch-j$j" | stats %.2f) | s |"
+    echo "| catalog -j$j, cores the batch had (CPU time / wall) | $(awk '{ print $4 / $1 }' "$TMP/batch-j$j" | stats %.2f) | cores |"
+  done
   echo "| speed-up -j2 over -j1 (pairs of runs) | $(paste -d' ' "$TMP/batch-j1" "$TMP/batch-j2" | awk '{ print $1 / $4 }' | stats %.2f) | x |"
+  echo
+  echo "With other programs running, the batch gets less than one core per job: compare the cores it had with -jN."
   echo
   echo "Scenarios passed per batch run: -j1 $(col 3 "$TMP/batch-j1" | tr '\n' ' ')/ $NCAT; -j2 $(col 3 "$TMP/batch-j2" | tr '\n' ' ')/ $NCAT. Simulated time of the catalog: $(head -1 "$TMP/batch-j1" | awk '{ print $2 }') s."
   echo
