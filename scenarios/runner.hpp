@@ -32,6 +32,10 @@ class HoldWorld;
 class CargoController;
 }  // namespace cargotwin::hold
 
+namespace cargotwin::sim {
+struct Commands;
+}
+
 namespace cargotwin::scenarios {
 
 struct RunOptions {
@@ -50,6 +54,9 @@ struct RunOptions {
   // keep a sample per controller tick and the trace rows (robot_halts, trace.csv); a run that goes
   // on for hours (`cargotwin serve`) turns it off so that its memory stays bounded
   bool record_samples = true;
+  // called just before every physics step with the world and the commands about to act on it
+  // (benchmarks record the commands to replay them without the twin); read-only
+  std::function<void(const hold::HoldWorld&, const sim::Commands&)> on_physics_step;
 };
 
 struct RunResult {

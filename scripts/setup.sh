@@ -19,3 +19,5 @@ $SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium
 # the sanitizer build and the fuzz targets (scripts/sanitize.sh): clang, its runtimes (libFuzzer,
 # ASan, UBSan) and llvm-symbolizer for readable reports
 $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev llvm-14
+# for the benchmarks only: MuJoCo, the peer engine of bench/twin_bench, and valgrind (callgrind) for bench/run.sh
+$SUDO apt-get install -y --no-install-recommends libmujoco-dev valgrind

@@ -83,6 +83,9 @@ struct World::Impl {
     return joints[id.index];
   }
   JointId add_joint(std::unique_ptr<btTypedConstraint> c, BodyId a, BodyId b, bool collide) {
+    // a joint wakes a sleeping body up (a container resting at the port, clamped by the gripper)
+    for (BodyId id : {a, b})
+      if (!get(id).body->isStaticObject()) get(id).body->activate(true);
     world.addConstraint(c.get(), !collide);
     for (std::uint32_t i = 0; i < joints.size(); ++i)
       if (!joints[i].joint) {
@@ -160,8 +163,8 @@ BodyId World::add_body(const BodyDef& def) {
   info.m_linearDamping = def.linear_damping;
   info.m_angularDamping = def.angular_damping;
   slot.body = std::make_unique<btRigidBody>(info);
-  // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message); static ones
-  // keep their AABBs, which need no update (see setForceUpdateAllAabbs below)
+  // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message) unless
+  // allow_sleep says so; static ones keep their AABBs, which need no update (see setForceUpdateAllAabbs)
   if (def.mass > 0) slot.body->setActivationState(DISABLE_DEACTIVATION);
   // friction anchors: a sticking contact keeps its anchor point, so a held wheel or a resting box
   // does not creep under a steady sideways load (velocity-only friction lets it drift)
@@ -327,6 +330,18 @@ void World::set_friction_anchor(BodyId id, bool on) {
   b->setCollisionFlags(on ? (f | btCollisionObject::CF_HAS_FRICTION_ANCHOR) : (f & ~btCollisionObject::CF_HAS_FRICTION_ANCHOR));
 }
 
+void World::allow_sleep(BodyId id, bool allowed) {
+  auto* b = impl_->get(id).body.get();
+  if (b->isStaticObject()) return;
+  if (allowed) {
+    b->setSleepingThresholds(0.005, 0.01);  // m/s, rad/s; Bullet's defaults (0.8, 1.0) would freeze a slow slide
+    b->forceActivationState(ACTIVE_TAG);    // asleep only after 2 s at rest from now on
+    b->setDeactivationTime(0);
+  } else {
+    b->forceActivationState(DISABLE_DEACTIVATION);
+  }
+}
+
 void World::set_friction(BodyId id, double mu) { impl_->get(id).body->setFriction(mu); }
 double World::friction(BodyId id) const { return impl_->get(id).body->getFriction(); }
 
@@ -349,6 +364,12 @@ RayHit World::ray_cast(const Vec3& from, const Vec3& to, const std::vector<BodyI
 
 std::vector<BodyId> World::contacts(BodyId id) const {
   std::vector<BodyId> out;
+  contacts(id, out);
+  return out;
+}
+
+void World::contacts(BodyId id, std::vector<BodyId>& out) const {
+  out.clear();
   const auto* me = impl_->get(id).body.get();
   auto& d = impl_->dispatcher;
   for (int i = 0; i < d.getNumManifolds(); ++i) {
@@ -368,7 +389,6 @@ std::vector<BodyId> World::contacts(BodyId id) const {
     for (auto& e : out) dup = dup || e == o;
     if (!dup) out.push_back(o);
   }
-  return out;
 }
 
 std::vector<BodyId> World::bodies() const {
