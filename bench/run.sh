@@ -167,7 +167,7 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
     echo "| catalog -j$j, CPU time of the batch and its runs (user + system) | $(col 4 "$TMP/batch-j$j" | stats %.2f) | s |"
     echo "| catalog -j$j, cores the batch had (CPU time / wall) | $(awk '{ print $4 / $1 }' "$TMP/batch-j$j" | stats %.2f) | cores |"
   done
-  echo "| speed-up -j2 over -j1 (pairs of runs) | $(paste -d' ' "$TMP/batch-j1" "$TMP/batch-j2" | awk '{ print $1 / $4 }' | stats %.2f) | x |"
+  echo "| speed-up -j2 over -j1 (pairs of runs) | $(paste -d' ' "$TMP/batch-j1" "$TMP/batch-j2" | awk '{ h = NF / 2; print $1 / $(h + 1) }' | stats %.2f) | x |"
   echo
   echo "With other programs running, the batch gets less than one core per job: compare the cores it had with -jN."
   echo

@@ -16,7 +16,7 @@ export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer
 # the unit tests (every Catch2 test) and a few scenarios of the catalog; not the batch test, whose
-# 2 s limit per run the sanitizers' slowdown exceeds
+# wall-clock limit per run the sanitizers' slowdown can exceed
 ctest --test-dir "$build" --output-on-failure -j2 \
   -R '^(sim|robot|hold|render|scenarios)/|^catalog/(default-day|sonar-fault-while-carrying|mongodb-products|faults/motor-stall-carrying)$' \
   -E 'batch: runs in parallel'
