@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_stats.hpp"
 #include "render/image.hpp"
 #include "render/renderer.hpp"
 #include "render/video.hpp"
@@ -28,20 +29,10 @@
 #include "scenarios/scenario.hpp"
 
 using namespace cargotwin;
-using Clock = std::chrono::steady_clock;
+using namespace cargotwin::bench;
 
 namespace {
 
-double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-struct Stats {
-  double median = 0, min = 0, max = 0;
-};
-Stats stats(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return {n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]), v.front(), v.back()};
-}
 
 void row(const std::string& what, const std::vector<double>& v, const char* unit) {
   const Stats s = stats(v);

@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_stats.hpp"
 #include "hold/hold_world.hpp"
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
@@ -40,22 +41,12 @@
 #endif
 
 using namespace cargotwin;
-using Clock = std::chrono::steady_clock;
+using namespace cargotwin::bench;
 
 namespace {
 
 constexpr double pi = std::numbers::pi;
 
-double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-struct Stats {
-  double median = 0, min = 0, max = 0;
-};
-Stats stats(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return {n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]), v.front(), v.back()};
-}
 
 // one Markdown table row: what | median | min | max | unit
 void row(const std::string& what, const std::vector<double>& v, const char* unit, const char* fmt = "%.1f") {
@@ -83,17 +74,8 @@ struct Recording {
   double sim_time_s = 0;
 };
 
-hold::HoldWorldConfig world_config(const scenarios::ScenarioDef& sc) {
-  // as the runner builds it
-  hold::HoldWorldConfig hc;
-  hc.layout = sc.layout;
-  hc.floor_friction = sc.config.floor_friction;
-  hc.dfree_cm = sc.config.dfree_cm;
-  hc.sonar_hz = sc.config.sonar_hz;
-  hc.physics_hz = sc.config.physics_hz;
-  hc.seed = sc.seed;
-  return hc;
-}
+// the hold world exactly as the runner builds it
+hold::HoldWorldConfig world_config(const scenarios::ScenarioDef& sc) { return scenarios::world_config(sc, sc.seed); }
 
 Recording record(const scenarios::ScenarioDef& sc) {
   Recording rec;

@@ -295,6 +295,15 @@ void BasicRobot::estimate(const sim::SensorView& v, double dt) {
   }
 }
 
+void BasicRobot::drive_fault(sim::Bus& bus, sim::Commands& out) {
+  ++drive_faults_;
+  finish(false, "drive_fault", bus);
+  halt();
+  sp_l_ = sp_r_ = 0;
+  out.wheel_left_rad_s = out.wheel_right_rad_s = 0;
+  out.brake = true;
+}
+
 void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, sim::Bus& bus) {
   t_ = v.t;
   estimate(v, dt);
@@ -314,12 +323,7 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
   }
   if (lag_since_ >= 0 && t_ - lag_since_ >= cfg_.drive_fault_s - 1e-9) {
     lag_since_ = -1;
-    ++drive_faults_;
-    finish(false, "drive_fault", bus);
-    halt();
-    sp_l_ = sp_r_ = 0;
-    out.wheel_left_rad_s = out.wheel_right_rad_s = 0;
-    out.brake = true;
+    drive_fault(bus, out);
     return;
   }
 
@@ -380,12 +384,7 @@ void BasicRobot::tick(const sim::SensorView& v, double dt, sim::Commands& out, s
       // a turn in place that moves the chassis: one wheel is not driving (the other one drags the
       // robot along): brake before it sweeps into something
       if (std::hypot(x_ - prim_x0_, y_ - prim_y0_) > cfg_.turn_drift_m) {
-        ++drive_faults_;
-        finish(false, "drive_fault", bus);
-        halt();
-        sp_l_ = sp_r_ = 0;
-        out.wheel_left_rad_s = out.wheel_right_rad_s = 0;
-        out.brake = true;
+        drive_fault(bus, out);
         return;
       }
       const double e = wrap(pr.dir_yaw - yaw_);

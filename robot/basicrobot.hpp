@@ -94,6 +94,8 @@ class BasicRobot final : public sim::Actor {
   void start_moverobot(GridCell target, const std::string& requester, sim::Bus& bus);
   void finish(bool ok, const std::string& cause, sim::Bus& bus);
   void halt();
+  // a drive that does not do what it is told: the command fails drive_fault and the brake closes now
+  void drive_fault(sim::Bus& bus, sim::Commands& out);
   void begin_prim();  // the current primitive starts now, from the estimated pose
   void estimate(const sim::SensorView& v, double dt);
   std::string map_text() const;

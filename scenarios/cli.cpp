@@ -34,6 +34,16 @@ void on_signal(int) { g_interrupt.store(true); }
 // a scenario from a path, or the default day
 ScenarioDef load(const std::string& path) { return path.empty() ? default_scenario() : load_scenario_file(path); }
 
+// the scenario, or nothing after saying on stderr why the input is invalid
+std::optional<ScenarioDef> load_or_say(const std::string& path) {
+  try {
+    return load(path);
+  } catch (const hold::InputError& e) {
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return std::nullopt;
+  }
+}
+
 // "1280x720" -> width, height; false when it is not WxH with positive numbers
 bool parse_size(const std::string& s, int& w, int& h) {
   char x = 0, extra = 0;
@@ -49,13 +59,9 @@ struct MediaArgs {
 
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
            const std::string& controller, bool quiet, const MediaArgs& ma, double wall_limit_s) {
-  ScenarioDef sc;
-  try {
-    sc = load(file);
-  } catch (const hold::InputError& e) {
-    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
-    return 2;
-  }
+  const auto loaded = load_or_say(file);
+  if (!loaded) return 2;
+  const ScenarioDef& sc = *loaded;
   const std::string out = out_arg.empty() ? (fs::path("out") / sc.name).string() : out_arg;
   RunOptions opt;
   opt.seed = seed;
@@ -122,13 +128,9 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
 
 int do_snapshot(const std::string& file, double at, const std::string& camera, const std::string& size, const std::string& png,
                 std::optional<std::uint64_t> seed) {
-  ScenarioDef sc;
-  try {
-    sc = load(file);
-  } catch (const hold::InputError& e) {
-    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
-    return 2;
-  }
+  const auto loaded = load_or_say(file);
+  if (!loaded) return 2;
+  const ScenarioDef& sc = *loaded;
   SnapshotOptions so;
   so.at_s = at;
   so.camera = camera;

@@ -145,14 +145,7 @@ struct Run::Impl {
   bool finished = false;
 
   static std::unique_ptr<hold::HoldWorld> make_world(const ScenarioDef& sc, std::uint64_t seed) {
-    hold::HoldWorldConfig hc;
-    hc.layout = sc.layout;
-    hc.floor_friction = sc.config.floor_friction;
-    hc.dfree_cm = sc.config.dfree_cm;
-    hc.sonar_hz = sc.config.sonar_hz;
-    hc.physics_hz = sc.config.physics_hz;
-    hc.seed = seed;
-    return std::make_unique<hold::HoldWorld>(hc);
+    return std::make_unique<hold::HoldWorld>(world_config(sc, seed));
   }
 
   Impl(const ScenarioDef& scenario, const RunOptions& options)
@@ -381,7 +374,8 @@ struct Run::Impl {
     return false;
   }
   bool check_invariants(double t) {
-    if (robot_blown_up(t)) return false;
+    // after the first step, robot_blown_up ran right after the physics step that led here
+    if (step == 0 && robot_blown_up(t)) return false;
     const auto chassis = hw.world().pose(hw.robot().chassis());
     if (!hw.robot_cell_free()) violate(t, "robot_in_obstacle: the robot's centre is in an obstacle cell or outside the grid");
     // the chassis upright: a robot on its side is a wreck, whatever else happens
@@ -707,6 +701,17 @@ const std::vector<std::string>& Run::warnings() const { return impl_->res.warnin
 RunResult Run::finish() {
   if (impl_->finished) throw std::logic_error("Run::finish called twice");
   return impl_->finish();
+}
+
+hold::HoldWorldConfig world_config(const ScenarioDef& sc, std::uint64_t seed) {
+  hold::HoldWorldConfig hc;
+  hc.layout = sc.layout;
+  hc.floor_friction = sc.config.floor_friction;
+  hc.dfree_cm = sc.config.dfree_cm;
+  hc.sonar_hz = sc.config.sonar_hz;
+  hc.physics_hz = sc.config.physics_hz;
+  hc.seed = seed;
+  return hc;
 }
 
 RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {

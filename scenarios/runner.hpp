@@ -29,6 +29,7 @@
 
 namespace cargotwin::hold {
 class HoldWorld;
+struct HoldWorldConfig;
 class CargoController;
 }  // namespace cargotwin::hold
 
@@ -114,6 +115,9 @@ class Run {
 };
 
 RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt = {});
+
+// the hold world a run of this scenario builds (layout, floor, sonar, physics rate, seed)
+hold::HoldWorldConfig world_config(const ScenarioDef& sc, std::uint64_t seed);
 
 // the report object (report.json's content) and the other outputs, as text
 std::string report_json(const ScenarioDef& sc, const RunResult& r);

@@ -12,12 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "cli_fixtures.hpp"
+
 namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
 
 namespace {
 
 const fs::path corpus = fs::path(CARGOTWIN_SOURCE_DIR) / "tests" / "bad-inputs";
-const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
 
 struct Case {
   std::string file, pointer, fragment, named;
@@ -38,18 +40,8 @@ std::vector<Case> manifest() {
   return v;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 // runs the command with stderr to err; returns the exit status (-1 when killed by a signal)
-int sh(const std::string& cmd, const fs::path& err) {
-  const int rc = std::system((cmd + " >/dev/null 2>'" + err.string() + "'").c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
+int sh(const std::string& cmd, const fs::path& err) { return exit_status(cmd + " >/dev/null 2>'" + err.string() + "'"); }
 
 }  // namespace
 

@@ -17,26 +17,13 @@
 #include <thread>
 #include <vector>
 
+#include "cli_fixtures.hpp"
+
 namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
 using nlohmann::json;
 
 namespace {
-
-const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
-
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / "cli" / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 // a long, uneventful day: it would run for minutes if nothing stopped it (unless, with
 // stop_when_idle, it goes idle)
@@ -123,7 +110,7 @@ void check_interrupted(const fs::path& out) {
 TEST_CASE("SIGINT and SIGTERM end a run cleanly with a report marked interrupted", "[cli][signals][physics]") {
   for (const int sig : {SIGINT, SIGTERM}) {
     DYNAMIC_SECTION("signal " << sig) {
-      const fs::path dir = scratch("signal-" + std::to_string(sig));
+      const fs::path dir = scratch("cli/signal-" + std::to_string(sig));
       const fs::path out = dir / "out", err = dir / "stderr.txt";
       const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string()}, err, false);
       REQUIRE(wait_running(err, 120));
@@ -138,7 +125,7 @@ TEST_CASE("SIGINT and SIGTERM end a run cleanly with a report marked interrupted
 }
 
 TEST_CASE("Ctrl-C to the whole process group during a video: the report and the video are complete", "[cli][signals][render]") {
-  const fs::path dir = scratch("ctrl-c-video");
+  const fs::path dir = scratch("cli/ctrl-c-video");
   const fs::path out = dir / "out", err = dir / "stderr.txt";
   const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string(), "--video", "--size", "160x90", "--fps", "5"},
                           err, true);
@@ -155,7 +142,7 @@ TEST_CASE("Ctrl-C to the whole process group during a video: the report and the 
 }
 
 TEST_CASE("the wall-clock limit of a run ends it as failed, with the reason", "[cli][physics]") {
-  const fs::path dir = scratch("wall-limit");
+  const fs::path dir = scratch("cli/wall-limit");
   const fs::path out = dir / "out", err = dir / "stderr.txt";
   const auto t0 = std::chrono::steady_clock::now();
   const pid_t pid = start({"run", long_scenario(dir).string(), "--out", out.string(), "--quiet", "--wall-limit", "2"}, err, false);
@@ -172,7 +159,7 @@ TEST_CASE("the wall-clock limit of a run ends it as failed, with the reason", "[
 }
 
 TEST_CASE("a controller that drives the physics into NaN: the run fails with the reason, no hang, no crash", "[cli][physics][plugin]") {
-  const fs::path dir = scratch("nan");
+  const fs::path dir = scratch("cli/nan");
   const fs::path out = dir / "out", err = dir / "stderr.txt";
   const std::string so = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_nan_controller.so";
   const pid_t pid = start({"run", long_scenario(dir, true).string(), "--out", out.string(), "--quiet", "--controller", so}, err, false);

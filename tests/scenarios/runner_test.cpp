@@ -12,33 +12,13 @@
 
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
+#include "cli_fixtures.hpp"
 
 namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
 using namespace cargotwin::scenarios;
 
 namespace {
-
-const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
-
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-// runs the command, returns its exit status; stderr goes to err_file
-int sh(const std::string& cmd) {
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
 
 // one load into SLOT1, short; `expect` is spliced in
 std::string one_load(const std::string& name, const std::string& expect) {
@@ -74,7 +54,7 @@ TEST_CASE("same scenario and seed give byte-identical events and the same state 
 TEST_CASE("the command: a passing run exits 0 and writes every output", "[runner][cli][physics]") {
   const auto dir = scratch("pass");
   const auto f = write(dir, "s.json", one_load("pass", R"({ "request": "r1", "outcome": "loaded", "slot": "SLOT1" })"));
-  REQUIRE(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 0);
+  REQUIRE(exit_status(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 0);
   for (const char* o : {"report.json", "events.jsonl", "trace.csv", "junit.xml"}) CHECK(fs::exists(dir / "out" / o));
   const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
   for (const char* k : {"scenario", "file", "seed", "passed", "end_reason", "sim_time_s", "wall_time_s", "steps", "expectations",
@@ -112,7 +92,7 @@ TEST_CASE("every expectation form can fail: exit 1 and a detail saying what was 
     DYNAMIC_SECTION(c.name) {
       const auto dir = scratch(std::string("fail-") + c.name);
       const auto f = write(dir, "s.json", one_load(c.name, c.expect));
-      CHECK(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 1);
+      CHECK(exit_status(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string()) == 1);
       const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
       REQUIRE(rep["expectations"].size() == 1);
       CHECK_FALSE(rep["expectations"][0]["passed"].get<bool>());
@@ -129,13 +109,13 @@ TEST_CASE("invalid input: exit 2, the file and the JSON pointer named, nothing w
   const auto dir = scratch("invalid");
   const auto f = write(dir, "bad.json", R"({ "name": "bad", "duration_s": 10, "timeline": [ { "at": "soon", "do": "request_load", "pid": 1 } ] })");
   const auto err = dir / "stderr.txt";
-  CHECK(sh(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string() + " 2> " + err.string()) == 2);
+  CHECK(exit_status(bin + " run " + f.string() + " --quiet --out " + (dir / "out").string() + " 2> " + err.string()) == 2);
   const std::string msg = slurp(err);
   CHECK(msg.find("bad.json") != std::string::npos);
   CHECK(msg.find("/timeline/0/at") != std::string::npos);
   CHECK_FALSE(fs::exists(dir / "out"));
-  CHECK(sh(bin + " validate " + f.string() + " 2> " + err.string()) == 2);
-  CHECK(sh(bin + " validate " + std::string(CARGOTWIN_SOURCE_DIR) + "/scenarios/catalog > " + err.string()) == 0);
+  CHECK(exit_status(bin + " validate " + f.string() + " 2> " + err.string()) == 2);
+  CHECK(exit_status(bin + " validate " + std::string(CARGOTWIN_SOURCE_DIR) + "/scenarios/catalog > " + err.string()) == 0);
 }
 
 TEST_CASE("batch: runs in parallel, a killed run is a failed case, the batch goes on", "[runner][cli][physics]") {
@@ -145,7 +125,7 @@ TEST_CASE("batch: runs in parallel, a killed run is a failed case, the batch goe
   // a long one that the wall-clock limit kills (the limit leaves the short ones room on a loaded machine)
   write(dir, "c.json", R"({ "name": "c", "duration_s": 100000, "stop_when_idle": false, "layout": "tf25", "products": [], "timeline": [], "expect": [] })");
   const auto out = dir / "out";
-  CHECK(sh(bin + " batch " + dir.string() + " -j2 --timeout 12 --out " + out.string() + " --junit " + (dir / "merged.xml").string() +
+  CHECK(exit_status(bin + " batch " + dir.string() + " -j2 --timeout 12 --out " + out.string() + " --junit " + (dir / "merged.xml").string() +
            " 2> /dev/null > /dev/null") == 1);
   const auto sum = nlohmann::json::parse(slurp(out / "summary.json"));
   CHECK(sum["total"] == 3);
@@ -168,9 +148,9 @@ TEST_CASE("a controller built separately runs in the twin through the C entry po
     "expect": [ { "message": "loadRefused", "payload": "plugin_says_no", "count": 1 } ] })");
   const std::string lib = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_plugin_controller.so";
   REQUIRE(fs::exists(lib));
-  CHECK(sh(bin + " run " + f.string() + " --quiet --controller " + lib + " --out " + (dir / "out").string()) == 0);
+  CHECK(exit_status(bin + " run " + f.string() + " --quiet --controller " + lib + " --out " + (dir / "out").string()) == 0);
   // the plugin's wheel commands moved the robot through the physics: it left HOME's centre forward (down)
   const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
   CHECK(rep["final"]["robot"]["y_m"].get<double>() > 0.25 + 0.3);
-  CHECK(sh(bin + " run " + f.string() + " --quiet --controller /nonexistent.so --out " + (dir / "out2").string() + " 2>/dev/null") == 2);
+  CHECK(exit_status(bin + " run " + f.string() + " --quiet --controller /nonexistent.so --out " + (dir / "out2").string() + " 2>/dev/null") == 2);
 }

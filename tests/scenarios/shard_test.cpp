@@ -12,33 +12,14 @@
 #include <sstream>
 
 #include "scenarios/batch.hpp"
+#include "cli_fixtures.hpp"
 
 namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
 using nlohmann::json;
 using namespace cargotwin::scenarios;
 
 namespace {
-
-const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
-
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-int sh(const std::string& cmd) {
-  const int rc = std::system((cmd + " > /dev/null 2>&1").c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
 
 // a short scenario (no robot work: a second of an idle hold); `expect` spliced in
 std::string tiny(const std::string& name, const std::string& expect) {
@@ -85,7 +66,7 @@ TEST_CASE("shards cover every scenario once; their merge is the single-machine b
     std::ofstream(in / "f.json") << tiny("zeta", R"({ "message": "sonar_error", "count": 0 })");
     std::ofstream(in / "sub" / "g.json") << tiny("eta", R"({ "final": { "ioport": null, "carrying": null } })");
     // one machine
-    CHECK(sh(bin + " batch " + in.string() + " -j2 --out " + (dir / "single").string()) == 1);
+    CHECK(sh_quiet(bin + " batch " + in.string() + " -j2 --out " + (dir / "single").string()) == 1);
     prepared = true;
   }
   const auto files = expand_paths({in.string()});
@@ -99,7 +80,7 @@ TEST_CASE("shards cover every scenario once; their merge is the single-machine b
   std::multiset<std::string> covered;
   for (int k = 1; k <= n; ++k) {
     const auto out = dir / ("shard-" + std::to_string(n) + "-" + std::to_string(k));
-    const int rc = sh(bin + " batch " + in.string() + " -j2 --shard " + std::to_string(k) + "/" + std::to_string(n) + " --out " + out.string());
+    const int rc = sh_quiet(bin + " batch " + in.string() + " -j2 --shard " + std::to_string(k) + "/" + std::to_string(n) + " --out " + out.string());
     CHECK((rc == 0 || rc == 1));
     shard_dirs.push_back(out.string());
     const json s = json::parse(slurp(out / "summary.json"));
@@ -120,7 +101,7 @@ TEST_CASE("shards cover every scenario once; their merge is the single-machine b
   std::string cmd = bin + " merge";
   for (const auto& d : shard_dirs) cmd += " " + d;
   const auto merged = dir / ("merged-" + std::to_string(n));
-  CHECK(sh(cmd + " --out " + merged.string() + " --junit " + (dir / "merged.xml").string()) == 1);  // gamma failed
+  CHECK(sh_quiet(cmd + " --out " + merged.string() + " --junit " + (dir / "merged.xml").string()) == 1);  // gamma failed
   const json m = json::parse(slurp(merged / "summary.json"));
   CHECK(comparable(m) == comparable(single));
   CHECK(m["merged"]["shards"] == n);
@@ -135,12 +116,12 @@ TEST_CASE("shards cover every scenario once; their merge is the single-machine b
   if (n == 3) {
     // a missing or repeated shard, or a folder that is no batch output, is refused: nothing written
     const auto bad = dir / "bad";
-    CHECK(sh(bin + " merge " + shard_dirs[0] + " " + shard_dirs[1] + " --out " + bad.string()) == 2);
-    CHECK(sh(bin + " merge " + shard_dirs[0] + " " + shard_dirs[0] + " " + shard_dirs[1] + " " + shard_dirs[2] + " --out " + bad.string()) == 2);
-    CHECK(sh(bin + " merge " + shard_dirs[0] + " " + (dir / "nothing").string() + " --out " + bad.string()) == 2);
+    CHECK(sh_quiet(bin + " merge " + shard_dirs[0] + " " + shard_dirs[1] + " --out " + bad.string()) == 2);
+    CHECK(sh_quiet(bin + " merge " + shard_dirs[0] + " " + shard_dirs[0] + " " + shard_dirs[1] + " " + shard_dirs[2] + " --out " + bad.string()) == 2);
+    CHECK(sh_quiet(bin + " merge " + shard_dirs[0] + " " + (dir / "nothing").string() + " --out " + bad.string()) == 2);
     CHECK_FALSE(fs::exists(bad / "summary.json"));
     // a bad --shard is an input error
-    CHECK(sh(bin + " batch " + in.string() + " --shard 4/3 --out " + bad.string()) == 2);
-    CHECK(sh(bin + " batch " + in.string() + " --shard x --out " + bad.string()) == 2);
+    CHECK(sh_quiet(bin + " batch " + in.string() + " --shard 4/3 --out " + bad.string()) == 2);
+    CHECK(sh_quiet(bin + " batch " + in.string() + " --shard x --out " + bad.string()) == 2);
   }
 }

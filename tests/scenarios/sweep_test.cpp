@@ -14,34 +14,15 @@
 
 #include "scenarios/scenario.hpp"
 #include "scenarios/sweep.hpp"
+#include "cli_fixtures.hpp"
 
 namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
 using nlohmann::json;
 using nlohmann::ordered_json;
 using namespace cargotwin::scenarios;
 
 namespace {
-
-const std::string bin = std::string(CARGOTWIN_BINARY_DIR) + "/cargotwin";
-
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::path(CARGOTWIN_BINARY_DIR) / "test-scratch" / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-int sh(const std::string& cmd) {
-  const int rc = std::system((cmd + " > /dev/null 2>&1").c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
 
 }  // namespace
 
@@ -89,7 +70,7 @@ TEST_CASE("a sweep end to end: variant files with their seeds and values, sweep.
     "timeline": [ { "id": "f1", "at": 0.5, "do": "sonar_fault", "mode": "out_of_range", "duration_s": 1 } ],
     "expect": [ { "message": "led_changed", "count": 0 } ] })";
   const auto out = dir / "out";
-  const int rc = sh(bin + " sweep " + (dir / "s.json").string() + " --runs 6 -j2 --vary /timeline/0/duration_s=1:5 --vary " +
+  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs 6 -j2 --vary /timeline/0/duration_s=1:5 --vary " +
                     "/config/floor_friction=0.6:0.9 --out " + out.string());
   const json s = json::parse(slurp(out / "sweep.json"));
   REQUIRE(s["variants"].size() == 6);
@@ -121,14 +102,14 @@ TEST_CASE("a sweep end to end: variant files with their seeds and values, sweep.
   // a variant reruns alone to the same end
   const auto& w = s["worst"][0];
   const auto again = dir / "again";
-  CHECK(sh(bin + " run " + w["file"].get<std::string>() + " --quiet --out " + again.string()) == (w["passed"].get<bool>() ? 0 : 1));
+  CHECK(sh_quiet(bin + " run " + w["file"].get<std::string>() + " --quiet --out " + again.string()) == (w["passed"].get<bool>() ? 0 : 1));
   const json rep = json::parse(slurp(again / "report.json"));
   const json first = json::parse(slurp(out / fs::path(w["file"].get<std::string>()).stem() / "report.json"));
   CHECK(rep["state_hash"] == first["state_hash"]);
 
   SECTION("a PATH that names nothing is an input error, nothing runs") {
-    CHECK(sh(bin + " sweep " + (dir / "s.json").string() + " --runs 2 --vary /timeline/7/delay=1:2 --out " + (dir / "bad").string()) == 2);
-    CHECK(sh(bin + " sweep " + (dir / "s.json").string() + " --runs 2 --vary /timeline/0/duration_s=-5:-1 --out " + (dir / "bad").string()) == 2);
+    CHECK(sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs 2 --vary /timeline/7/delay=1:2 --out " + (dir / "bad").string()) == 2);
+    CHECK(sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs 2 --vary /timeline/0/duration_s=-5:-1 --out " + (dir / "bad").string()) == 2);
     CHECK_FALSE(fs::exists(dir / "bad" / "summary.json"));
   }
 }
