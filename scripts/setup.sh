@@ -13,8 +13,12 @@ $SUDO apt-get install -y --no-install-recommends \
   ffmpeg fonts-dejavu-core
 
 # `cargotwin serve` and its browser test: cpp-httplib, Debian's chromium, and playwright-core at the
-# version of package-lock.json (npm ci: node_modules/ in the repository's root)
-$SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium
+# version of package-lock.json (npm ci: node_modules/ in the repository's root; 1.61, the last that runs
+# on Debian 12's Node.js 18)
+$SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium ca-certificates
+# Node.js and npm: Debian's, only where there is no npm yet (a machine with NodeSource's Node.js has
+# npm inside its nodejs package, which Debian's npm package would conflict with)
+command -v npm > /dev/null || $SUDO apt-get install -y --no-install-recommends nodejs npm
 (cd "$(dirname "$0")/.." && npm ci --no-audit --no-fund)
 # the sanitizer build and the fuzz targets (scripts/sanitize.sh): clang, its runtimes (libFuzzer,
 # ASan, UBSan) and llvm-symbolizer for readable reports
