@@ -5,7 +5,7 @@
 // Why rigid bodies + hinges (not btMultiBody): the container must sit on the deck as a separate
 // body whose weight loads the chassis through contact, and the gripper is a joint between two free
 // bodies; rigid bodies keep every piece (chassis, wheels, container, fixtures) in one solver with
-// one contact model, and 60 solver iterations at 240 Hz hold the 5:1 container/robot mass ratio.
+// one contact model, and 20 solver iterations at 240 Hz hold the 5:1 container/robot mass ratio.
 // The tyre contact is a sphere of the wheel's radius (the crown of a round tyre): a stable single
 // contact point, the same rolling radius as a cylinder.
 namespace cargotwin::robot {
