@@ -8,13 +8,19 @@ pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 target_link_libraries(cargotwin_render PRIVATE PkgConfig::STB)
 
 if(CARGOTWIN_WITH_RENDER)
-  # libOSMesa exports the whole GL API itself: link it alone, never libGL (glvnd would dispatch
-  # to a GLX vendor instead of OSMesa).
-  pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
-  target_link_libraries(cargotwin_render PRIVATE PkgConfig::OSMESA)
+  # libOSMesa is not linked: gl_api.cpp dlopens libOSMesa.so.8 when the first OSMesa renderer is
+  # made, so that processes which never render do not load it and libLLVM at start-up (most of
+  # their start-up time). The package is still required for its headers and compile flags, and at
+  # run time (else "auto" falls back to the null backend). libOSMesa exports the whole GL API
+  # itself: it is the only library looked in, never libGL (glvnd would dispatch to a GLX vendor).
+  pkg_check_modules(OSMESA REQUIRED osmesa)
+  target_include_directories(cargotwin_render SYSTEM PRIVATE ${OSMESA_INCLUDE_DIRS})
+  target_compile_options(cargotwin_render PRIVATE ${OSMESA_CFLAGS_OTHER})
+  target_link_libraries(cargotwin_render PRIVATE ${CMAKE_DL_LIBS})
   target_compile_definitions(cargotwin_render PRIVATE CARGOTWIN_WITH_RENDER=1)
 else()
-  # null backend only: the OSMesa translation unit is not compiled
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/osmesa_renderer.cpp PROPERTIES HEADER_FILE_ONLY TRUE)
+  # null backend only: the OSMesa translation units are not compiled
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/osmesa_renderer.cpp ${CMAKE_CURRENT_SOURCE_DIR}/gl_api.cpp
+                              PROPERTIES HEADER_FILE_ONLY TRUE)
   target_compile_definitions(cargotwin_render PRIVATE CARGOTWIN_WITH_RENDER=0)
 endif()

@@ -14,11 +14,10 @@
 //
 // Static geometry (unit cube, cylinders with stripes and spokes, spheres, a label quad, a glow
 // disc) lives in one VBO made at start-up; a body is one draw call with its own model matrix.
-#define GL_GLEXT_PROTOTYPES 1
-#include <GL/osmesa.h>
-#include <GL/gl.h>
-#include <GL/glext.h>
-
+//
+// libOSMesa is not linked: its functions are called through render/detail/gl_api.hpp, which
+// loads the library when the first OSMesa renderer is made (processes that never render never
+// load Mesa and LLVM).
 #include <algorithm>
 #include <cmath>
 #include <array>
@@ -29,6 +28,7 @@
 
 #include "render/detail/backend.hpp"
 #include "render/detail/camera.hpp"
+#include "render/detail/gl_api.hpp"
 #include "render/detail/text_raster.hpp"
 
 namespace cargotwin::render {
@@ -904,6 +904,7 @@ class OsMesaRenderer final : public Renderer::Impl {
 }  // namespace
 
 std::unique_ptr<Renderer::Impl> detail::make_osmesa(const RenderOptions& opts, std::string* why) {
+  if (!detail::load_gl(why)) return nullptr;
   try {
     auto r = std::make_unique<OsMesaRenderer>(opts);
     r->init();

@@ -2,8 +2,14 @@
 // Off-screen rendering of a sim::SceneView into an RGB image.
 //
 // Backends: OSMesa (software OpenGL, Mesa llvmpipe; built when CARGOTWIN_WITH_RENDER is ON) and a
-// null backend (a blank image, available() == false) used when OpenGL is not built in, when the
-// OSMesa context cannot be made, or on request (backend = "null").
+// null backend (a blank image, available() == false) used when OpenGL is not built in, when
+// libOSMesa cannot be loaded or the OSMesa context cannot be made, or on request (backend = "null").
+// libOSMesa is not linked: it is loaded (dlopen, with Mesa's libLLVM) when the first OSMesa
+// renderer is created, and stays loaded; a process that never creates one never loads it.
+// Environment: CARGOTWIN_OSMESA_LIB, when set and not empty, is the library loaded instead of
+// libOSMesa.so.8 (a file name searched as dlopen searches, or a path); read at each creation. The
+// first library loaded stays the one used: naming a different one afterwards makes the OSMesa
+// backend fail to start (the null backend for "auto") with the reason.
 //
 // Frames: the scene's hold frame (x right, y down, z up, metres) is shown as the plan reads: row 0
 // at the back (top of the top view), column 0 on the left; pictures are never mirrored.
@@ -46,9 +52,10 @@ class Renderer {
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
-  // the OSMesa backend, or the null backend when OSMesa is not built in or fails to start
-  // (why_not() says why). Throws std::invalid_argument for bad options (unknown camera or backend,
-  // size outside 16..8192, samples not 1/2/4), or backend "osmesa" when it cannot start.
+  // the OSMesa backend, or the null backend when OSMesa is not built in, libOSMesa cannot be
+  // loaded or it fails to start (why_not() says why, e.g. "OpenGL: cannot load libOSMesa.so.8:
+  // <dlerror()>"). Throws std::invalid_argument for bad options (unknown camera or backend, size
+  // outside 16..8192, samples not 1/2/4), or backend "osmesa" when it cannot start.
   static std::unique_ptr<Renderer> create(const RenderOptions& opts = {});
   static std::unique_ptr<Renderer> create_null(const RenderOptions& opts = {});
 

@@ -20,7 +20,8 @@ struct Renderer::Impl {
 namespace detail {
 // the left part of the image the scene is fitted into (the HUD sidebar covers the rest), px
 int scene_region_width(const RenderOptions& opts);
-// an OSMesa backend, or nullptr with the reason in *why (no OpenGL built in, context failure, ...)
+// an OSMesa backend, or nullptr with the reason in *why (no OpenGL built in, libOSMesa not
+// loadable, context failure, ...)
 std::unique_ptr<Renderer::Impl> make_osmesa(const RenderOptions& opts, std::string* why);
 }  // namespace detail
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <ctime>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -246,6 +247,57 @@ TEST_CASE("the null renderer gives a blank image and says so", "[render]") {
   CHECK(img.width == 64);
   CHECK(img.height == 48);
   CHECK(img == Image(64, 48));
+}
+
+// $CARGOTWIN_OSMESA_LIB set for one scope, the previous value (or its absence) put back after
+struct OsmesaLibEnv {
+  explicit OsmesaLibEnv(const char* value) {
+    if (const char* old = std::getenv(kName)) {
+      had_ = true;
+      old_ = old;
+    }
+    setenv(kName, value, 1);
+  }
+  ~OsmesaLibEnv() {
+    if (had_) setenv(kName, old_.c_str(), 1);
+    else unsetenv(kName);
+  }
+  OsmesaLibEnv(const OsmesaLibEnv&) = delete;
+  OsmesaLibEnv& operator=(const OsmesaLibEnv&) = delete;
+  static constexpr const char* kName = "CARGOTWIN_OSMESA_LIB";
+  bool had_ = false;
+  std::string old_;
+};
+
+// libOSMesa is loaded when the first OSMesa renderer is made: when it cannot be, "auto" falls back
+// to the null backend naming the library, and "osmesa" refuses with the same reason. The same
+// holds whether or not the real library was loaded by this process before (here it is, if present).
+TEST_CASE("a libOSMesa that cannot be loaded gives the null backend, with the library named", "[render]") {
+  RenderOptions o;
+  o.width = 64;
+  o.height = 48;
+  auto real = Renderer::create(o);
+  if (!real->available() && real->why_not().find("CARGOTWIN_WITH_RENDER=OFF") != std::string::npos) {
+    WARN("built without OpenGL: nothing is loaded");
+    return;
+  }
+  const char* missing = "libcargotwin-no-such-osmesa.so.8";
+  {
+    OsmesaLibEnv env(missing);
+    auto r = Renderer::create(o);
+    CHECK_FALSE(r->available());
+    CHECK_THAT(r->why_not(), Catch::StartsWith("OpenGL: cannot load libcargotwin-no-such-osmesa.so.8: "));
+    CHECK_THAT(r->why_not(), Catch::Contains("No such file"));  // dlerror()'s own words
+    CHECK(r->render(test::tf25_scene()) == Image(64, 48));
+    RenderOptions named = o;
+    named.backend = "osmesa";
+    CHECK_THROWS_WITH(Renderer::create(named),
+                      Catch::StartsWith("the OSMesa renderer cannot start: OpenGL: cannot load libcargotwin-no-such-osmesa.so.8"));
+  }
+  // with the variable gone, the library of the first renderer is used again
+  auto again = Renderer::create(o);
+  CHECK(again->available() == real->available());
+  CHECK(again->why_not() == real->why_not());
 }
 
 TEST_CASE("bad render options are refused with the fix in the message", "[render]") {

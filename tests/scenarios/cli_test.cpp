@@ -2,7 +2,8 @@
 // stopped by a signal (SIGINT, SIGTERM, a terminal's Ctrl-C to the whole process group while a
 // video is being encoded), by its wall-clock limit, or by a controller that drives the physics
 // into NaN. Each time the run must end cleanly: a complete report that says why, and no file left
-// half-written (no *.tmp, no *.part.mp4).
+// half-written (no *.tmp, no *.part.mp4). And libOSMesa: loaded only by a run that draws, and a
+// run without it still completes.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -171,4 +172,55 @@ TEST_CASE("a controller that drives the physics into NaN: the run fails with the
   CHECK(r.at("end_reason") == "failed");
   CHECK(r.at("failure").get<std::string>().find("numerical trouble") != std::string::npos);
   CHECK(r.at("sim_time_s").get<double>() < 10);  // caught within moments of the NaN (at t = 1 s)
+}
+
+// libOSMesa (and with it Mesa's libLLVM) is loaded only by a run that draws: what the dynamic
+// loader says it opened (LD_DEBUG=files, glibc) for `--help`, a run without pictures and one with
+// snapshots
+TEST_CASE("only a run that draws loads libOSMesa", "[cli][render]") {
+  const fs::path dir = scratch("cli/lazy-gl");
+  auto loader_log = [&](const std::string& name, const std::string& args) {
+    const fs::path log = dir / (name + ".txt");
+    const int rc = exit_status("LD_DEBUG=files " + bin + " " + args + " > /dev/null 2> " + log.string());
+    INFO(name << ": " << slurp(log));
+    CHECK(rc == 0);
+    const std::string s = slurp(log);
+    CHECK(s.find("file=libc.so.6") != std::string::npos);  // the loader did report
+    return s;
+  };
+  for (const std::string& s : {loader_log("help", "--help"), loader_log("headless", "run --quiet --out " + (dir / "headless").string())}) {
+    CHECK(s.find("libOSMesa") == std::string::npos);
+    CHECK(s.find("libLLVM") == std::string::npos);
+  }
+  const std::string drawn =
+      loader_log("snapshots", "run --quiet --snapshots --size 160x90 --out " + (dir / "snapshots").string());
+  if (drawn.find("the renderer is not available") != std::string::npos) {
+    WARN("no OSMesa renderer here: " << drawn.substr(drawn.find("the renderer is not available")));
+    return;
+  }
+  CHECK(drawn.find("file=libOSMesa.so.8") != std::string::npos);
+  CHECK(drawn.find("file=libLLVM") != std::string::npos);
+}
+
+// a libOSMesa that cannot be loaded ($CARGOTWIN_OSMESA_LIB: a library that is not there, one that
+// is not OSMesa): the run still completes, saying why there are no pictures
+TEST_CASE("without a loadable libOSMesa a run completes and says why it has no pictures", "[cli][render]") {
+  const fs::path dir = scratch("cli/no-osmesa");
+  const std::pair<std::string, std::string> cases[] = {
+      {"libcargotwin-no-such-osmesa.so.8", "(OpenGL: cannot load libcargotwin-no-such-osmesa.so.8: "},
+      {"libm.so.6", "(OpenGL: libm.so.6 has no OSMesaCreateContextAttribs: "}};
+  for (const auto& [lib, says] : cases) {
+    const fs::path out = dir / lib, err = dir / (lib + ".stderr.txt");
+    const int rc = exit_status("CARGOTWIN_OSMESA_LIB=" + lib + " " + bin + " run --quiet --snapshots --size 160x90 --out " +
+                               out.string() + " > /dev/null 2> " + err.string());
+    const std::string e = slurp(err);
+    INFO(lib << ": " << e);
+    if (e.find("CARGOTWIN_WITH_RENDER=OFF") != std::string::npos) {
+      WARN("built without OpenGL: nothing is loaded");
+      return;
+    }
+    CHECK(rc == 0);
+    CHECK(e.find("warning: no pictures: the renderer is not available " + says) != std::string::npos);
+    CHECK(fs::exists(out / "report.json"));
+  }
 }
