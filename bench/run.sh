@@ -11,14 +11,14 @@
 #   and the instruction counts of the default day under callgrind (repeatable on a loaded machine).
 #
 # usage: bench/run.sh [--quick]     (--quick: one repeat of everything, no callgrind: checks the script)
-# env:   BUILD=build  REPEATS=5  BATCH_REPEATS=3  VIDEO_REPEATS=3  CALLGRIND=1  KEEP_TMP=
+# env:   BUILD=build  REPEATS=9  BATCH_REPEATS=5  VIDEO_REPEATS=3  CALLGRIND=1  KEEP_TMP=
 # needs: a configured build folder (cmake -S . -B build), /usr/bin/time, awk; valgrind for callgrind.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 BUILD=${BUILD:-build}
-REPEATS=${REPEATS:-5}
-BATCH_REPEATS=${BATCH_REPEATS:-3}
+REPEATS=${REPEATS:-9}
+BATCH_REPEATS=${BATCH_REPEATS:-5}
 VIDEO_REPEATS=${VIDEO_REPEATS:-3}
 CALLGRIND=${CALLGRIND:-1}
 if [[ ${1:-} == "--quick" ]]; then REPEATS=1; BATCH_REPEATS=1; VIDEO_REPEATS=1; CALLGRIND=0; fi
@@ -104,9 +104,13 @@ LOAD_END=$(cut -d' ' -f1-3 /proc/loadavg)
 col() { awk -v c="$1" '{ print $c }' "$2"; }
 DAY_WALL=$(col 1 "$TMP/day" | median | awk '{ printf("%.3f", $1) }')
 DAY_CPU=$(col 4 "$TMP/day" | median | awk '{ printf("%.3f", $1) }')
+# the speed-up as the median of the pairs' ratios: -j1 and -j2 runs alternate, so each pair shares
+# the machine's state (its speed drifts by tens of percent over minutes); the ratio of the two
+# medians, which mixes runs minutes apart, is shown beside it
 J1=$(col 1 "$TMP/batch-j1" | median)
 J2=$(col 1 "$TMP/batch-j2" | median)
-SPEEDUP=$(awk -v a="$J1" -v b="$J2" 'BEGIN { printf("%.2f", a / b) }')
+SPEEDUP_OF_MEDIANS=$(awk -v a="$J1" -v b="$J2" 'BEGIN { printf("%.2f", a / b) }')
+SPEEDUP=$(paste -d' ' "$TMP/batch-j1" "$TMP/batch-j2" | awk '{ h = NF / 2; print $1 / $(h + 1) }' | median | awk '{ printf("%.2f", $1) }')
 RATIO=$(grep '^| twin wall / bare wall' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 PEER=$(grep '^| Bullet steps/s / MuJoCo' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "nan") print "not measured"; else if ((op == "<=" && x <= lim) || (op == ">=" && x >= lim) || (op == "<" && x < lim) || (op == ">" && x > lim)) print "**met**"; else print "**not met**" }'; }
@@ -228,7 +232,7 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "| twin's overhead over the bare world at most 10% | twin/bare = $RATIO | $(verdict "$RATIO" 1.10 '<=') |"
   if [[ -n ${CG_RATIO:-} ]]; then echo "| the same, in instructions (callgrind) | twin/bare = $CG_RATIO | $(verdict "$CG_RATIO" 1.10 '<=') |"; fi
   echo "| faster than MuJoCo on the equivalent world | Bullet/MuJoCo steps/s = $PEER | $(verdict "$PEER" 1.0 '>') |"
-  echo "| -j2 at least 1.8x faster than -j1 | $SPEEDUP x | $(verdict "$SPEEDUP" 1.8 '>=') |"
+  echo "| -j2 at least 1.8x faster than -j1 | $SPEEDUP x (median of the pairs; ratio of the medians $SPEEDUP_OF_MEDIANS x) | $(verdict "$SPEEDUP" 1.8 '>=') |"
   echo "| the default day headless under 1 s of wall time | wall $DAY_WALL s (CPU $DAY_CPU s) | $(verdict "$DAY_WALL" 1.0 '<') |"
 } >"$OUT"
 log "wrote $OUT (load average at the start $LOAD_START, at the end $LOAD_END)"

@@ -15,7 +15,6 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
@@ -128,6 +127,13 @@ int run_batch(const BatchOptions& opt) {
     }
   };
 
+  // a child's exit wakes the loop at once (SIGCHLD, blocked and taken with sigtimedwait) instead
+  // of at the next poll: 42 short runs lost ~10 ms each to a 20 ms poll; the 20 ms timeout remains
+  // for the wall-clock limits. The children get the mask the batch started with.
+  sigset_t chld, old_mask;
+  sigemptyset(&chld);
+  sigaddset(&chld, SIGCHLD);
+  pthread_sigmask(SIG_BLOCK, &chld, &old_mask);
   while (finished < jobs.size()) {
     // start as many as allowed
     while (running < static_cast<std::size_t>(std::max(1, opt.jobs)) && next < jobs.size()) {
@@ -137,6 +143,7 @@ int run_batch(const BatchOptions& opt) {
       const pid_t pid = fork();
       if (pid == 0) {
         // the child: cargotwin run FILE --out DIR --quiet, its output into run.log
+        pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
         std::FILE* lf = std::fopen(log.c_str(), "w");
         if (lf) {
           dup2(fileno(lf), STDOUT_FILENO);
@@ -181,8 +188,10 @@ int run_batch(const BatchOptions& opt) {
         kill(j.pid, SIGKILL);
       }
     show();
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    const timespec poll{0, 20'000'000};
+    sigtimedwait(&chld, nullptr, &poll);  // a child ended, or 20 ms passed, or another signal came
   }
+  pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
   if (tty) std::fprintf(stderr, "\n");
 
   // summary and merged junit
