@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 #include <stdexcept>
 #include <chrono>
@@ -58,6 +59,10 @@ std::string read_file(const std::string& p) {
   ss << f.rdbuf();
   return ss.str();
 }
+
+// SIGINT or SIGTERM while a batch runs: set by the handler, acted on by the loop
+std::atomic<bool> g_batch_interrupt{false};
+extern "C" void on_batch_signal(int) { g_batch_interrupt.store(true); }
 
 // the <testsuite> elements of a junit file
 std::string suites_of(const std::string& xml) {
@@ -134,7 +139,26 @@ int run_batch(const BatchOptions& opt) {
   sigemptyset(&chld);
   sigaddset(&chld, SIGCHLD);
   pthread_sigmask(SIG_BLOCK, &chld, &old_mask);
-  while (finished < jobs.size()) {
+  // SIGINT / SIGTERM: the running scenarios are told (each ends with its report marked
+  // interrupted), none is started any more, and the batch waits for them and writes its summary
+  g_batch_interrupt.store(false);
+  struct sigaction sa {}, old_int {}, old_term {};
+  sa.sa_handler = on_batch_signal;
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  bool interrupted = false;
+  while (true) {
+    if (!interrupted && g_batch_interrupt.load()) {
+      interrupted = true;
+      for (const auto& j : jobs)
+        if (j.pid > 0 && !j.done) kill(j.pid, SIGINT);
+      for (; next < jobs.size(); ++next) {
+        jobs[next].problem = "not run: the batch was interrupted";
+        ++finished;
+        ++failed;
+      }
+    }
+    if (finished >= jobs.size()) break;
     // start as many as allowed
     while (running < static_cast<std::size_t>(std::max(1, opt.jobs)) && next < jobs.size()) {
       auto& j = jobs[next];
@@ -191,6 +215,8 @@ int run_batch(const BatchOptions& opt) {
     const timespec poll{0, 20'000'000};
     sigtimedwait(&chld, nullptr, &poll);  // a child ended, or 20 ms passed, or another signal came
   }
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
   pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
   if (tty) std::fprintf(stderr, "\n");
 
@@ -201,6 +227,7 @@ int run_batch(const BatchOptions& opt) {
   sum["passed"] = jobs.size() - failed;
   sum["failed"] = failed;
   sum["jobs"] = opt.jobs;
+  if (interrupted) sum["interrupted"] = true;
   if (opt.shard_n > 0) sum["shard"] = {{"k", opt.shard_k}, {"n", opt.shard_n}, {"files", files_total}};
   sum["wall_time_s"] = std::round(wall * 1000) / 1000;
   sum["runs"] = nlohmann::ordered_json::array();
@@ -247,9 +274,9 @@ int run_batch(const BatchOptions& opt) {
   const std::string shard = opt.shard_n > 0 ? " (shard " + std::to_string(opt.shard_k) + "/" + std::to_string(opt.shard_n) + " of " +
                                                   std::to_string(files_total) + " files)"
                                             : "";
-  std::printf("batch: %zu run%s, %zu passed, %zu failed in %.1f s (-j%d); %s/summary.json\n", jobs.size(), shard.c_str(),
-              jobs.size() - failed, failed, wall, opt.jobs, opt.out_dir.c_str());
-  return failed ? 1 : 0;
+  std::printf("batch: %s%zu run%s, %zu passed, %zu failed in %.1f s (-j%d); %s/summary.json\n", interrupted ? "interrupted: " : "",
+              jobs.size(), shard.c_str(), jobs.size() - failed, failed, wall, opt.jobs, opt.out_dir.c_str());
+  return failed || interrupted ? 1 : 0;
 }
 
 std::pair<int, int> parse_shard(const std::string& text) {

@@ -261,6 +261,10 @@ int run_sweep(const SweepOptions& opt) {
   sj["base_seed"] = base;
   sj["vary"] = ordered_json::array();
   for (const auto& v : opt.vary) sj["vary"].push_back({{"path", v.path}, {"lo", v.lo}, {"hi", v.hi}});
+  // an interrupted sweep (SIGINT / SIGTERM to the batch) says so: its pass rate counts the
+  // variants never run as failed, and is not a measurement
+  const bool interrupted = summary.value("interrupted", false);
+  if (interrupted) sj["interrupted"] = true;
   sj["passed"] = passed;
   sj["failed"] = vars.size() - passed;
   sj["pass_rate"] = std::round(1e4 * static_cast<double>(passed) / static_cast<double>(vars.size())) / 1e4;
@@ -271,7 +275,8 @@ int run_sweep(const SweepOptions& opt) {
   write_file_atomic((fs::path(out) / "sweep.json").string(), sj.dump(2) + "\n");
 
   // the table
-  std::printf("\nsweep %s: %zu runs, %zu passed (%.1f%%), %zu failed, %.1f s wall (-j%d); %s/sweep.json\n", sc.name.c_str(), vars.size(),
+  std::printf("\nsweep %s%s: %zu runs, %zu passed (%.1f%%), %zu failed, %.1f s wall (-j%d); %s/sweep.json\n", sc.name.c_str(),
+              interrupted ? " (interrupted: the variants not run count as failed)" : "", vars.size(),
               passed, 100.0 * static_cast<double>(passed) / static_cast<double>(vars.size()), vars.size() - passed, wall, bo.jobs,
               out.c_str());
   if (nworst) {

@@ -125,6 +125,50 @@ TEST_CASE("SIGINT and SIGTERM end a run cleanly with a report marked interrupted
   }
 }
 
+TEST_CASE("SIGINT or SIGTERM to batch: the running scenarios end with their reports, no more start, the summary says so",
+          "[cli][signals][physics]") {
+  for (const int sig : {SIGINT, SIGTERM}) {
+    DYNAMIC_SECTION("signal " << sig) {
+      const fs::path dir = scratch("cli/batch-signal-" + std::to_string(sig));
+      const fs::path in = dir / "in", out = dir / "out", err = dir / "stderr.txt";
+      fs::create_directories(in);
+      // three long days, a, b and c; -j2 starts a and b
+      const std::string day = slurp(long_scenario(dir));
+      for (const std::string n : {"a", "b", "c"}) {
+        std::string text = day;
+        text.replace(text.find("\"long\""), 6, "\"long-" + n + "\"");
+        std::ofstream(in / ("long-" + n + ".json")) << text;
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      const pid_t pid = start({"batch", in.string(), "-j2", "--out", out.string()}, err, false);
+      // both runs started (their logs exist), then time for them to be well into their loops
+      for (int i = 0; i < 600 && !(fs::exists(out / "long-a" / "run.log") && fs::exists(out / "long-b" / "run.log")); ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      std::this_thread::sleep_for(std::chrono::seconds(3));
+      kill(pid, sig);
+      const int rc = finish(pid, 120);
+      INFO(slurp(err));
+      CHECK(rc == 1);
+      CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 100);  // not the hours of three 5000 s days
+      const json sum = json::parse(slurp(out / "summary.json"));
+      CHECK(sum.at("interrupted") == true);
+      CHECK(sum.at("total") == 3);
+      CHECK(sum.at("passed") == 0);
+      REQUIRE(sum.at("runs").size() == 3);
+      // the two that ran were told and ended cleanly (the batch waited for their reports)
+      for (int i : {0, 1}) {
+        CHECK_FALSE(sum["runs"][i].contains("problem"));
+        CHECK(sum["runs"][i].at("end_reason") == "interrupted");
+      }
+      check_interrupted(out / "long-a");
+      check_interrupted(out / "long-b");
+      CHECK(sum["runs"][2].at("problem") == "not run: the batch was interrupted");
+      CHECK_FALSE(fs::exists(out / "long-c" / "report.json"));
+      CHECK(slurp(out / "junit.xml").find("not run: the batch was interrupted") != std::string::npos);
+    }
+  }
+}
+
 TEST_CASE("Ctrl-C to the whole process group during a video: the report and the video are complete", "[cli][signals][render]") {
   const fs::path dir = scratch("cli/ctrl-c-video");
   const fs::path out = dir / "out", err = dir / "stderr.txt";
