@@ -160,7 +160,7 @@ int run_batch(const BatchOptions& opt) {
     }
     if (finished >= jobs.size()) break;
     // start as many as allowed
-    while (running < static_cast<std::size_t>(std::max(1, opt.jobs)) && next < jobs.size()) {
+    while (running < static_cast<std::size_t>(std::max(1, opt.jobs)) && next < jobs.size() && !g_batch_interrupt.load()) {
       auto& j = jobs[next];
       fs::create_directories(j.dir);
       const std::string log = (fs::path(j.dir) / "run.log").string();
@@ -383,11 +383,16 @@ int run_merge(const MergeOptions& opt) {
   int jobs = 0;
   double wall = 0;
   nlohmann::ordered_json from = nlohmann::ordered_json::array();
+  bool interrupted = false;  // a part whose batch was interrupted makes the whole one so
   for (const auto& p : parts) {
     jobs += p.sum.value("jobs", 0);
     wall = std::max(wall, p.sum.value("wall_time_s", 0.0));
     nlohmann::ordered_json f{{"dir", p.dir}, {"runs", p.sum["runs"].size()}, {"wall_time_s", p.sum.value("wall_time_s", 0.0)}};
     if (sharded) f["shard"] = p.sum["shard"];
+    if (p.sum.value("interrupted", false)) {
+      f["interrupted"] = true;
+      interrupted = true;
+    }
     from.push_back(f);
     for (auto r : p.sum["runs"]) {
       // batches without indices (older outputs): in the order given
@@ -408,6 +413,7 @@ int run_merge(const MergeOptions& opt) {
   sum["passed"] = passed;
   sum["failed"] = failed;
   sum["jobs"] = jobs;
+  if (interrupted) sum["interrupted"] = true;
   sum["wall_time_s"] = wall;  // the shards ran side by side: the slowest one's
   sum["runs"] = runs;
   sum["merged"] = {{"shards", sharded ? n : static_cast<int>(parts.size())}, {"from", from}};

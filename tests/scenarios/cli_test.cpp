@@ -165,6 +165,11 @@ TEST_CASE("SIGINT or SIGTERM to batch: the running scenarios end with their repo
       CHECK(sum["runs"][2].at("problem") == "not run: the batch was interrupted");
       CHECK_FALSE(fs::exists(out / "long-c" / "report.json"));
       CHECK(slurp(out / "junit.xml").find("not run: the batch was interrupted") != std::string::npos);
+      // merged with others (here alone), the interrupted batch keeps the mark
+      CHECK(sh_quiet(bin + " merge " + out.string() + " --out " + (dir / "merged").string()) == 1);
+      const json merged = json::parse(slurp(dir / "merged" / "summary.json"));
+      CHECK(merged.at("interrupted") == true);
+      CHECK(merged.at("merged").at("from").at(0).at("interrupted") == true);
     }
   }
 }
