@@ -33,6 +33,7 @@
 
 #include "bench/bench_stats.hpp"
 #include "hold/hold_world.hpp"
+#include "robot/ddr.hpp"
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
 
@@ -143,35 +144,6 @@ std::vector<PoseSample> robot_only_bullet(const scenarios::ScenarioDef& sc, cons
 
 #ifdef CARGOTWIN_HAVE_MUJOCO
 
-// the robot's drive law (robot/ddr.cpp, Robot::physics_step): PI wheel-speed loop with anti-windup,
-// a torque envelope falling with speed, and the holding brake as a torque-limited spring-damper
-struct Drive {
-  robot::RobotParams p;
-  double angle[2] = {0, 0}, integral[2] = {0, 0}, brake_angle[2] = {0, 0};
-  bool braking[2] = {false, false};
-  double torque(int i, double w, const sim::Commands& cmd, double dt) {
-    const double set = cmd.brake ? 0.0 : (i == 0 ? cmd.wheel_left_rad_s : cmd.wheel_right_rad_s);
-    angle[i] += w * dt;
-    const double e = set - w;
-    const double i_lim = p.motor_stall_torque_nm / std::max(p.drive_ki, 1e-9);
-    integral[i] = std::clamp(integral[i] + e * dt, -i_lim, i_lim);
-    double t = p.drive_kp * e + p.drive_ki * integral[i];
-    const bool motoring = (t > 0) == (w > 0) && std::abs(w) > 1e-6;
-    double t_max = motoring ? p.motor_stall_torque_nm * std::max(0.0, 1.0 - std::abs(w) / p.motor_noload_speed_rad_s)
-                            : p.motor_stall_torque_nm;
-    t = std::clamp(t, -t_max, t_max);
-    if (cmd.brake) {
-      if (!braking[i]) brake_angle[i] = angle[i];
-      integral[i] = 0;
-      t_max = p.brake_torque_nm;
-      t = std::clamp(-p.brake_damping * w - p.brake_stiffness * (angle[i] - brake_angle[i]), -t_max, t_max);
-      if (std::abs(t) >= t_max) brake_angle[i] = angle[i] + t / p.brake_stiffness;
-    }
-    braking[i] = cmd.brake;
-    return t;
-  }
-};
-
 // the MJCF model of the same hold and robot, in Bullet's frame (X = x, Y = -y, Z = z: right-handed,
 // z up). Static fixtures come from the hold world's own scene (the same boxes Bullet collides with).
 // Friction: Bullet multiplies the two bodies' coefficients; MuJoCo takes the higher-priority geom's,
@@ -241,11 +213,11 @@ MjRun robot_only_mujoco(const mjModel* m, const Recording& rec, const robot::Rob
   mjData* d = mj_makeData(m);
   const int body = mj_name2id(m, mjOBJ_BODY, "chassis");
   const int dof[2] = {m->jnt_dofadr[mj_name2id(m, mjOBJ_JOINT, "left")], m->jnt_dofadr[mj_name2id(m, mjOBJ_JOINT, "right")]};
-  Drive drive{p};
+  robot::DriveLaw drive;  // the robot's own drive law (robot/ddr.hpp), applied to the MuJoCo model
   const double dt = m->opt.timestep;
   const std::size_t per_s = static_cast<std::size_t>(std::lround(physics_hz));
   for (std::size_t s = 0; s < rec.cmds.size(); ++s) {
-    for (int i = 0; i < 2; ++i) d->ctrl[i] = drive.torque(i, d->qvel[dof[i]], rec.cmds[s], dt);
+    for (int i = 0; i < 2; ++i) d->ctrl[i] = drive.torque(p, i, d->qvel[dof[i]], rec.cmds[s], dt);
     mj_step(m, d);
     if ((s + 1) % per_s == 0 || s + 1 == rec.cmds.size()) {
       const mjtNum* xp = d->xpos + 3 * body;

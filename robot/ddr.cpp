@@ -65,33 +65,37 @@ double Robot::wheel_speed(int i) const {
   return ww[1] - wc[1];
 }
 
+double DriveLaw::torque(const RobotParams& p, int i, double w, const sim::Commands& cmd, double dt, double scale) {
+  const double set = cmd.brake ? 0.0 : (i == 0 ? cmd.wheel_left_rad_s : cmd.wheel_right_rad_s);
+  angle[i] += w * dt;
+  // PI speed loop with anti-windup
+  const double e = set - w;
+  const double i_lim = p.motor_stall_torque_nm / std::max(p.drive_ki, 1e-9);
+  integral[i] = std::clamp(integral[i] + e * dt, -i_lim, i_lim);
+  double t = p.drive_kp * e + p.drive_ki * integral[i];
+  // torque envelope: motoring falls linearly with speed; braking may use the stall torque
+  const bool motoring = (t > 0) == (w > 0) && std::abs(w) > 1e-6;
+  double t_max = motoring ? p.motor_stall_torque_nm * std::max(0.0, 1.0 - std::abs(w) / p.motor_noload_speed_rad_s)
+                          : p.motor_stall_torque_nm;
+  t = std::clamp(t, -t_max, t_max) * scale;
+  if (cmd.brake) {
+    // the holding brake: a friction brake on the axle, modelled as a stiff spring-damper about the
+    // angle where it engaged, torque-limited
+    if (!braking[i]) brake_angle[i] = angle[i];
+    integral[i] = 0;
+    t_max = p.brake_torque_nm;
+    t = std::clamp(-p.brake_damping * w - p.brake_stiffness * (angle[i] - brake_angle[i]), -t_max, t_max);
+    if (std::abs(t) >= t_max) brake_angle[i] = angle[i] + t / p.brake_stiffness;  // slipping brake: the spring does not wind up
+  }
+  braking[i] = cmd.brake;
+  return t;
+}
+
 void Robot::physics_step(const sim::Commands& cmd) {
-  const double dt = world_.dt();
-  const double set[2] = {cmd.brake ? 0.0 : cmd.wheel_left_rad_s, cmd.brake ? 0.0 : cmd.wheel_right_rad_s};
   for (int i = 0; i < 2; ++i) {
-    const double w = wheel_speed(i);
-    angle_[i] += w * dt;
-    // PI speed loop with anti-windup
-    const double e = set[i] - w;
-    const double i_lim = p_.motor_stall_torque_nm / std::max(p_.drive_ki, 1e-9);
-    integral_[i] = std::clamp(integral_[i] + e * dt, -i_lim, i_lim);
-    double t = p_.drive_kp * e + p_.drive_ki * integral_[i];
-    // torque envelope: motoring falls linearly with speed; braking may use the stall torque
-    const bool motoring = (t > 0) == (w > 0) && std::abs(w) > 1e-6;
-    double t_max = motoring ? p_.motor_stall_torque_nm * std::max(0.0, 1.0 - std::abs(w) / p_.motor_noload_speed_rad_s)
-                            : p_.motor_stall_torque_nm;
-    t = std::clamp(t, -t_max, t_max) * torque_scale_[i];
-    if (cmd.brake) {
-      // the holding brake: a friction brake on the axle, independent of the motor (and of its
-      // faults); modelled as a stiff spring-damper about the angle where it engaged, torque-limited
-      if (!braking_[i]) brake_angle_[i] = angle_[i];
-      integral_[i] = 0;
-      t_max = p_.brake_torque_nm;
-      t = std::clamp(-p_.brake_damping * w - p_.brake_stiffness * (angle_[i] - brake_angle_[i]), -t_max, t_max);
-      if (std::abs(t) >= t_max) brake_angle_[i] = angle_[i] + t / p_.brake_stiffness;  // slipping brake: the spring does not wind up
-    }
-    if (braking_[i] != cmd.brake) world_.set_friction_anchor(wheels_[i], cmd.brake);
-    braking_[i] = cmd.brake;
+    // a braked tyre keeps its contact's anchor (it does not creep); a rolling one does not
+    if (drive_.braking[i] != cmd.brake) world_.set_friction_anchor(wheels_[i], cmd.brake);
+    const double t = drive_.torque(p_, i, wheel_speed(i), cmd, world_.dt(), torque_scale_[i]);
     torque_[i] = t;
     // forward torque = about +y on the wheel, the reaction about -y on the chassis
     world_.apply_torque_in(wheels_[i], chassis_, {0, t, 0});
@@ -101,8 +105,8 @@ void Robot::physics_step(const sim::Commands& cmd) {
 
 void Robot::sense(sim::SensorView& v) {
   const double tick = 2 * pi / p_.encoder_ticks_per_rev;
-  const auto l = static_cast<long long>(std::floor(angle_[0] / tick));
-  const auto r = static_cast<long long>(std::floor(angle_[1] / tick));
+  const auto l = static_cast<long long>(std::floor(drive_.angle[0] / tick));
+  const auto r = static_cast<long long>(std::floor(drive_.angle[1] / tick));
   v.enc_left_ticks = l;
   v.enc_right_ticks = r;
   v.enc_left_rad = static_cast<double>(l) * tick;

@@ -29,6 +29,21 @@ struct RobotTruth {
   double tilt_rad = 0;                   // angle between the chassis z axis and vertical
 };
 
+// The two wheels' motor drives and holding brakes as a law, with no world in it: from a wheel's
+// speed relative to the chassis and the commands, its axle torque for the next step. Robot applies
+// it in Bullet; bench/twin_bench applies the same law to its MuJoCo model of the robot.
+struct DriveLaw {
+  double angle[2] = {0, 0};          // integrated true wheel angle, rad
+  double integral[2] = {0, 0};       // drive loop integrators
+  bool braking[2] = {false, false};  // the holding brake was closed in the last step
+  double brake_angle[2] = {0, 0};    // the angle the brake's spring holds
+  // wheel i (0 left, 1 right) turning at w rad/s: a PI speed loop with anti-windup inside the
+  // torque envelope (motoring falls linearly with speed, braking may use the stall torque), times
+  // scale (a motor fault); with cmd.brake the holding brake instead, a torque-limited spring-damper
+  // about the angle where it engaged, independent of the motor and its faults
+  double torque(const RobotParams& p, int i, double w, const sim::Commands& cmd, double dt, double scale = 1.0);
+};
+
 class Robot {
  public:
   Robot(sim::World& world, const RobotParams& p, double x_m, double y_m, double yaw_rad, std::uint64_t seed);
@@ -44,7 +59,7 @@ class Robot {
 
   sim::BodyId chassis() const { return chassis_; }
   sim::BodyId wheel(Wheel w) const { return wheels_[static_cast<int>(w)]; }
-  double wheel_angle(Wheel w) const { return angle_[static_cast<int>(w)]; }  // true, rad
+  double wheel_angle(Wheel w) const { return drive_.angle[static_cast<int>(w)]; }  // true, rad
   const RobotParams& params() const { return p_; }
   double deck_top_m() const { return p_.chassis_top_m + p_.deck_thickness_m; }
   std::vector<sim::BodyId> bodies() const { return {chassis_, wheels_[0], wheels_[1]}; }
@@ -55,11 +70,8 @@ class Robot {
   RobotParams p_;
   sim::BodyId chassis_;
   sim::BodyId wheels_[2];
-  double angle_[2] = {0, 0};        // integrated true wheel angle
-  double integral_[2] = {0, 0};     // drive loop integrators
+  DriveLaw drive_;
   double torque_[2] = {0, 0};
-  bool braking_[2] = {false, false};
-  double brake_angle_[2] = {0, 0};
   double torque_scale_[2] = {1, 1};
   double next_fix_t_ = 0;
   std::mt19937_64 rng_;
