@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cmath>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "serve/live_twin.hpp"
@@ -57,24 +58,44 @@ double sim_time(httplib::Client& c) {
   return json::parse(r->body)["t"].get<double>();
 }
 
+// a live twin of an empty 100 s hold at the given speed, behind a server on a free loopback port,
+// with a client that has had its first answer; stopped and joined when it goes, also when a
+// REQUIRE ends the test early
+struct LiveServer {
+  scenarios::ScenarioDef sc = scenarios::parse_scenario(json::parse(R"({"name": "s", "duration_s": 100})"), "<test>");
+  serve::LiveTwin twin;
+  serve::HttpServer server{twin, "127.0.0.1"};
+  const int port = server.bind(0);
+  httplib::Client c{"127.0.0.1", port};
+  std::thread th;
+
+  static serve::LiveOptions options(double speed) {
+    serve::LiveOptions lo;
+    lo.speed = speed;
+    lo.camera_fps = 0;
+    lo.render_backend = "null";
+    return lo;
+  }
+  explicit LiveServer(double speed) : twin(sc, options(speed)) {
+    REQUIRE(port > 0);
+    twin.start();
+    th = std::thread([this] { server.run(); });
+    c.set_read_timeout(5, 0);
+    // wait until the server answers
+    for (int i = 0; i < 50 && !c.Get("/api/state"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ~LiveServer() {
+    twin.stop();
+    server.stop();
+    if (th.joinable()) th.join();
+  }
+};
+
 }  // namespace
 
 TEST_CASE("serve: malformed and oversized requests are refused and the twin goes on", "[serve][socket]") {
-  auto sc = scenarios::parse_scenario(json::parse(R"({"name": "s", "duration_s": 100})"), "<test>");
-  serve::LiveOptions lo;
-  lo.speed = 20;
-  lo.camera_fps = 0;
-  lo.render_backend = "null";
-  serve::LiveTwin twin(sc, lo);
-  serve::HttpServer server(twin, "127.0.0.1");
-  const int port = server.bind(0);
-  REQUIRE(port > 0);
-  twin.start();
-  std::thread th([&] { server.run(); });
-  httplib::Client c("127.0.0.1", port);
-  c.set_read_timeout(5, 0);
-  // wait until the server answers
-  for (int i = 0; i < 50 && !c.Get("/api/state"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  LiveServer ls(20);
+  auto [port, c] = std::tie(ls.port, ls.c);
   const double t0 = sim_time(c);
 
   // a body over the limit: 413, as JSON
@@ -149,25 +170,11 @@ TEST_CASE("serve: malformed and oversized requests are refused and the twin goes
   const double p0 = sim_time(c);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   CHECK(sim_time(c) == p0);
-  twin.stop();
-  server.stop();
-  th.join();
 }
 
 TEST_CASE("serve: at most max_streams event streams at once; a closed one frees its place", "[serve][socket]") {
-  auto sc = scenarios::parse_scenario(json::parse(R"({"name": "s", "duration_s": 100})"), "<test>");
-  serve::LiveOptions lo;
-  lo.camera_fps = 0;
-  lo.render_backend = "null";
-  serve::LiveTwin twin(sc, lo);
-  serve::HttpServer server(twin, "127.0.0.1");
-  const int port = server.bind(0);
-  REQUIRE(port > 0);
-  twin.start();
-  std::thread th([&] { server.run(); });
-  httplib::Client c("127.0.0.1", port);
-  c.set_read_timeout(5, 0);
-  for (int i = 0; i < 50 && !c.Get("/api/state"); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  LiveServer ls(serve::LiveOptions{}.speed);
+  auto [port, c] = std::tie(ls.port, ls.c);
 
   // max_streams pages that stay connected (each gets an update every 0.1 s)
   std::atomic<bool> done{false};
@@ -207,7 +214,4 @@ TEST_CASE("serve: at most max_streams event streams at once; a closed one frees 
     again = first.rfind("event: snapshot", 0) == 0;
   }
   CHECK(again);
-  twin.stop();
-  server.stop();
-  th.join();
 }
