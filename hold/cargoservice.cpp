@@ -1,15 +1,14 @@
 #include "hold/cargoservice.hpp"
 
-
 #include <algorithm>
 #include <cctype>
 #include <charconv>
-#include <climits>
 #include <stdexcept>
 #include <string_view>
 
 #include <nlohmann/json.hpp>
 
+#include "hold/productservice.hpp"
 #include "sim/term.hpp"
 
 namespace cargotwin::hold {
@@ -53,12 +52,6 @@ std::string inner_text(std::string_view payload) {
   std::string_view s = payload.substr(open + 1, close - open - 1);
   if (s.size() >= 2 && s.front() == '\'' && s.back() == '\'') s = s.substr(1, s.size() - 2);
   return std::string(s);
-}
-
-// an integer JSON number that an int holds
-bool fits_int(const nlohmann::json& v) {
-  if (v.is_number_unsigned()) return v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX);
-  return v.is_number_integer() && v.get<std::int64_t>() >= INT_MIN && v.get<std::int64_t>() <= INT_MAX;
 }
 
 // a PID: an integer > 0, nothing else in the text
@@ -191,7 +184,7 @@ void CargoService::on_product_answer(const sim::Message& m, sim::Bus& bus) {
   if (j.is_object() && j.contains("productId") && j["productId"].is_number_integer() && j.contains("weight") &&
       j["weight"].is_number()) {
     // a productId outside int is about no product of ours (-1), never cut down to one that is
-    pid = fits_int(j["productId"]) ? j["productId"].get<int>() : -1;
+    pid = json_fits_int(j["productId"]) ? j["productId"].get<int>() : -1;
     weight = j["weight"].get<double>();
   }
   // an answer about another product is a late one for an earlier, timed-out look-up

@@ -1,6 +1,5 @@
 #include "hold/productservice.hpp"
 
-
 #include <charconv>
 #include <climits>
 #include <stdexcept>
@@ -34,12 +33,6 @@ std::string inner_text(std::string_view payload) {
   return std::string(s);
 }
 
-// an integer JSON number that an int holds
-bool fits_int(const nlohmann::json& v) {
-  if (v.is_number_unsigned()) return v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX);
-  return v.is_number_integer() && v.get<std::int64_t>() >= INT_MIN && v.get<std::int64_t>() <= INT_MAX;
-}
-
 std::optional<int> parse_pid(const std::string& text) {
   int v = 0;
   const auto r = std::from_chars(text.data(), text.data() + text.size(), v);
@@ -62,6 +55,11 @@ std::string product_json(const Product& p) {
 }
 
 Product wrong_product() { return Product{0, "wrong", 0.0}; }
+
+bool json_fits_int(const nlohmann::json& v) {
+  if (v.is_number_unsigned()) return v.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT_MAX);
+  return v.is_number_integer() && v.get<std::int64_t>() >= INT_MIN && v.get<std::int64_t>() <= INT_MAX;
+}
 
 ProductService::ProductService(const std::vector<Product>& catalog) {
   for (const auto& p : catalog) {
@@ -116,7 +114,7 @@ void ProductService::on_message(const sim::Message& m, sim::Bus& bus) {
       Product p;
       // a productId outside int is refused, never cut down to another PID (-1: refused by create)
       p.pid = 0;
-      if (j.contains("productId") && j["productId"].is_number_integer()) p.pid = fits_int(j["productId"]) ? j["productId"].get<int>() : -1;
+      if (j.contains("productId") && j["productId"].is_number_integer()) p.pid = json_fits_int(j["productId"]) ? j["productId"].get<int>() : -1;
       p.name = j.contains("name") && j["name"].is_string() ? j["name"].get<std::string>() : "";
       p.weight_kg = j["weight"].get<double>();
       pid = create(p);

@@ -21,9 +21,15 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "sim/bus.hpp"
 
 namespace cargotwin::hold {
+
+// an integer JSON number that an int holds: a productId beyond it (in an answer or a create request)
+// is about no product of ours, never cut down to one that is
+bool json_fits_int(const nlohmann::json& v);
 
 struct Product {
   int pid = 0;
