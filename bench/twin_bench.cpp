@@ -145,7 +145,7 @@ std::vector<PoseSample> robot_only_bullet(const scenarios::ScenarioDef& sc, cons
 #ifdef CARGOTWIN_HAVE_MUJOCO
 
 // the MJCF model of the same hold and robot, in Bullet's frame (X = x, Y = -y, Z = z: right-handed,
-// z up). Static fixtures come from the hold world's own scene (the same boxes Bullet collides with).
+// z up). Static fixtures are the hold world's own boxes and frictions (HoldWorld::fixture_boxes).
 // Friction: Bullet multiplies the two bodies' coefficients; MuJoCo takes the higher-priority geom's,
 // so the robot's geoms carry priority 1 and the product with the floor's coefficient. The motor's
 // rotor inertia, which Bullet adds to the wheel's inertia about its axle, is the hinge's armature here
@@ -160,15 +160,10 @@ std::string mjcf(const hold::HoldWorld& hw) {
     << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
     << "  <option timestep=\"" << hw.world().dt() << "\" gravity=\"0 0 -9.81\"/>\n"
     << "  <worldbody>\n";
-  const auto scene = hw.scene(sim::Hud{});
   int n = 0;
-  for (const auto& b : scene.bodies) {
-    const bool fixture = b.role == "floor" || b.role == "wall" || b.role == "block" || b.role == "slot" || b.role == "slot_full" ||
-                         b.role == "ioport" || b.role == "sonar";
-    if (!fixture) continue;
-    const double mu = b.role == "floor" ? mu_floor : (b.role == "slot" || b.role == "ioport") ? 0.04 : 0.5;
+  for (const auto& b : hw.fixture_boxes()) {
     x << "    <geom name=\"" << b.role << n++ << "\" type=\"box\" size=\"" << b.half[0] << " " << b.half[1] << " " << b.half[2]
-      << "\" pos=\"" << b.pos[0] << " " << -b.pos[1] << " " << b.pos[2] << "\" friction=\"" << mu << " 0 0\"/>\n";
+      << "\" pos=\"" << b.pos[0] << " " << -b.pos[1] << " " << b.pos[2] << "\" friction=\"" << b.friction << " 0 0\"/>\n";
   }
   const auto start = hw.world().pose(hw.robot().chassis());
   const double hh = 0.5 * (p.chassis_top_m - p.chassis_bottom_m);

@@ -127,6 +127,15 @@ sim::BodyId HoldWorld::add_fixture(const std::string& role, const std::string& s
   return id;
 }
 
+std::vector<HoldWorld::FixtureBox> HoldWorld::fixture_boxes() const {
+  std::vector<FixtureBox> out;
+  for (const auto& f : fixtures_)
+    for (const auto& part : f.parts)
+      out.push_back({f.role, {f.pos[0] + part.offset[0], f.pos[1] + part.offset[1], f.pos[2] + part.offset[2]}, part.half,
+                     world_->friction(f.body)});
+  return out;
+}
+
 robot::GridMap HoldWorld::grid() const {
   robot::GridMap g;
   g.cols = cfg_.layout.cols;

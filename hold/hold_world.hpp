@@ -85,6 +85,14 @@ class HoldWorld {
   // what the latest such contact touched ("wall", "slot.SLOT1", "ioport", "block.0_2", ...)
   const std::string& last_contact_what() const { return last_contact_what_; }
   bool robot_cell_free() const;
+  // the fixed boxes of the hold (floor, walls, blocks, bays, the IOPort, the sonar) as Bullet
+  // collides with them: what a model of the same hold in another engine needs
+  struct FixtureBox {
+    std::string role;  // floor | wall | block | slot | slot_full | ioport | sonar
+    sim::Vec3 pos, half;  // hold frame, m (no rotation)
+    double friction = 0;
+  };
+  std::vector<FixtureBox> fixture_boxes() const;
 
   sim::World& world() { return *world_; }
   const sim::World& world() const { return *world_; }
