@@ -3,7 +3,7 @@ project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
 
 # cargotwin: a physics-backed digital twin of the cargoservice hold.
 # folders are libraries; dependencies point one way: sim <- robot <- hold <- scenarios, sim <- render <- scenarios,
-# scenarios <- serve (the live web view).
+# scenarios <- serve (the live web view) <- app (the command).
 
 option(CARGOTWIN_BUILD_TESTS "build the Catch2 test suite" ON)
 option(CARGOTWIN_WITH_RENDER "build the OSMesa renderer (off: a null backend, no OpenGL)" ON)
@@ -36,6 +36,7 @@ add_subdirectory(hold)
 add_subdirectory(render)
 add_subdirectory(scenarios)
 add_subdirectory(serve)
+add_subdirectory(app)
 add_subdirectory(bench)
 
 if(CARGOTWIN_BUILD_TESTS)

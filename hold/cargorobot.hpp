@@ -4,7 +4,7 @@
 //
 // inputs:
 //   request move_product: product(SLOT)            from cargoservice (the reply goes to msg.from)
-//   reply   moverobotdone: moverobotok(ARG)        from basicrobot
+//   reply   moverobotdone: moverobotdone(ok)       from basicrobot (matched by id)
 //   reply   moverobotfailed: moverobotfailed(PLANDONE,PLANTODO)   from basicrobot
 //   reply   setdirectiondone: dir(D)               from basicrobot
 //   reply   setdirectionfailed: dir(D)             from basicrobot (a turn that could not be completed)

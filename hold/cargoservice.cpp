@@ -132,6 +132,7 @@ void CargoService::on_message(const sim::Message& m, sim::Bus& bus) {
     sonar_ok_ = false;
     bus.emit("stop", name_, sim::make_term("stop", {cause}));
     bus.emit("led_changed", name_, sim::make_term("led_changed", {"on"}));
+    bus.dispatch("led", name_, cfg_.led, sim::make_term("led", {"on"}));
     bus.emit("sonar_changed", name_, sim::make_term("sonar_changed", {"fault"}));
   } else if (m.id == "problem_solved") {
     if (!stopped_) return;
@@ -140,6 +141,7 @@ void CargoService::on_message(const sim::Message& m, sim::Bus& bus) {
     led_on_ = false;
     sonar_ok_ = true;
     bus.emit("led_changed", name_, sim::make_term("led_changed", {"off"}));
+    bus.dispatch("led", name_, cfg_.led, sim::make_term("led", {"off"}));
     bus.emit("sonar_changed", name_, sim::make_term("sonar_changed", {"ok"}));
     bus.emit("resume", name_, sim::make_term("resume", {cause}));
     // what waited for the stop to end goes on: the accepted request's move, or the next look-up

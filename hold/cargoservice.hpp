@@ -16,8 +16,10 @@
 //   request  getProduct: product(PID)              to productservice
 //   request  move_product: product(SLOT)           to cargorobot
 //   event    slot_changed(SLOT,free|reserved|occupied)   on every change of a slot
-//   event    stop(CAUSE), led_changed(on), sonar_changed(fault)      on sonar_error (in this order)
-//   event    led_changed(off), sonar_changed(ok), resume(CAUSE)      on problem_solved (in this order)
+//   event    stop(CAUSE), led_changed(on) + dispatch led(on) to led, sonar_changed(fault)
+//                                                  on sonar_error (in this order)
+//   event    led_changed(off) + dispatch led(off) to led, sonar_changed(ok), resume(CAUSE)
+//                                                  on problem_solved (in this order)
 // units  : kg, s. period: tick() at the controller's period (the timeout's resolution).
 //
 // One request at a time: a load_product is queued in arrival order and decided (look-up, then the
@@ -56,6 +58,7 @@ struct CargoConfig {
   double product_timeout_s = 5.0;  // look-up without answer for this long -> productservice_unavailable
   std::string productservice = "productservice";
   std::string cargorobot = "cargorobot";
+  std::string led = "led";         // the LED device: led(on) / led(off) dispatches
 };
 
 enum class SlotStatus { free, reserved, occupied };

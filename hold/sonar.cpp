@@ -1,6 +1,7 @@
 #include "hold/sonar.hpp"
 
 #include <charconv>
+#include <cstdlib>
 #include <cmath>
 #include <stdexcept>
 
@@ -30,6 +31,31 @@ Sonar::Sonar(SonarConfig cfg) : cfg_(cfg) {
 
 bool Sonar::lasted(std::optional<double> since, double t, double need) const {
   return since && t - *since >= need - time_eps;
+}
+
+void Sonar::on_message(const sim::Message& m, sim::Bus& bus) {
+  if (m.type != sim::MsgType::event || m.id != "sonardata") return;
+  const std::string arg = sim::first_arg(m.payload);
+  char* end = nullptr;
+  const double d = std::strtod(arg.c_str(), &end);
+  // a reading that is no number is no reading (the silence check will notice a sensor sending only those)
+  if (arg.empty() || end != arg.c_str() + arg.size() || !std::isfinite(d)) return;
+  if (last_reading_t_) interval_ = m.t - *last_reading_t_;
+  last_reading_t_ = m.t;
+  on_reading(m.t, d, true, bus);
+}
+
+void Sonar::tick(double t, sim::Bus& bus) {
+  if (!first_tick_) first_tick_ = t;
+  if (fault_) return;
+  const double since = last_reading_t_ ? *last_reading_t_ + interval_ : *first_tick_;
+  if (t - since >= cfg_.silent_s - time_eps) {
+    near_since_.reset();
+    far_since_.reset();
+    fault_ = true;
+    cause_ = "silent";
+    bus.emit("sonar_error", name_, sim::make_term("sonar_error", {cause_}));
+  }
 }
 
 void Sonar::on_reading(double t, double d_cm, bool valid, sim::Bus& bus) {

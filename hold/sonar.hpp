@@ -1,9 +1,12 @@
 #pragma once
-// sonar: the rules of the IOPort's range sensor (SPEC.md §3), as a bus actor named "sonar".
+// sonarwatcher: the rules of the IOPort's range sensor (docs/SYSTEM.md, the sonar rules), as the
+// system-under-test actor named "sonarwatcher" that turns the sonar device's readings into events.
 //
-// inputs : on_reading(t, d_cm, valid, bus), called by the controller once per sonar period
-//          (1/sonar_hz). It handles no bus messages.
-// outputs: events, all with from = "sonar":
+// inputs : event sonardata: distance(D) from the sonar device (one per reading, D in cm); each is
+//          on_reading(m.t, D, true). tick(t, bus) at the controller's period: a sensor that sends
+//          nothing is noticed there (see silent below). on_reading(t, d, valid, bus) can also be
+//          called directly (valid = false: the sensor sent nothing this period).
+// outputs: events, all with from = "sonarwatcher":
 //   container_trigger(D)      D < DFREE/2 continuously for hold_s (once per presence)
 //   container_absence(D)      DFREE/2 <= D <= DFREE after a trigger (once per presence)
 //   sonar_error(out_of_range) D > DFREE continuously for hold_s
@@ -43,7 +46,11 @@ class Sonar : public sim::Actor {
   explicit Sonar(SonarConfig cfg = {});
 
   const std::string& name() const override { return name_; }
-  void on_message(const sim::Message&, sim::Bus&) override {}
+  void on_message(const sim::Message& m, sim::Bus& bus) override;
+  // no reading for silent_s after the one that was due (the last interval between two readings
+  // after the last reading, or from the first tick when none ever came): the same fault as a run
+  // of invalid readings
+  void tick(double t, sim::Bus& bus);
 
   // one reading; emits the events above on bus (stamped with bus.now(): the controller sets it to t)
   void on_reading(double t, double d_cm, bool valid, sim::Bus& bus);
@@ -61,7 +68,9 @@ class Sonar : public sim::Actor {
  private:
   bool lasted(std::optional<double> since, double t, double need) const;
 
-  std::string name_ = "sonar";
+  std::string name_ = "sonarwatcher";
+  std::optional<double> first_tick_, last_reading_t_;
+  double interval_ = 0.0;  // between the last two readings, s
   SonarConfig cfg_;
   double last_cm_ = 0.0;
   bool last_valid_ = false;

@@ -85,7 +85,7 @@ void BasicRobot::finish(bool ok, const std::string& cause, sim::Bus& bus) {
   switch (m) {
     case Mode::moverobot: {
       if (ok) {
-        bus.reply("moverobotdone", name_, to, "moverobotok(done)");
+        bus.reply("moverobotdone", name_, to, "moverobotdone(ok)");
       } else {
         const std::string todo = plan_.size() >= done_.size() ? plan_.substr(done_.size()) : "";
         bus.reply("moverobotfailed", name_, to, sim::make_term("moverobotfailed", {or_n(done_), or_n(todo)}));

@@ -2,7 +2,7 @@
 // basicrobot: the robot's motion layer, with the original message set (SPEC.md §2).
 //
 // inputs (messages, to actor "basicrobot"):
-//   request  moverobot: moverobot(X,Y)   -> reply moverobotdone: moverobotok(done)
+//   request  moverobot: moverobot(X,Y)   -> reply moverobotdone: moverobotdone(ok)  (as the running basicrobot24 sends it)
 //                                           or    moverobotfailed: moverobotfailed(PLANDONE,PLANTODO)
 //   request  step: step(TIME_MS)         -> reply stepdone: stepdone(ok) | stepfailed: stepfailed(DURATION_MS,CAUSE)
 //   dispatch cmd: cmd(M)                 M in w (forward until h/obstacle), s (backward), a|l (turn left 90),

@@ -58,7 +58,7 @@ struct MediaArgs {
 };
 
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
-           const std::string& controller, bool quiet, const MediaArgs& ma, double wall_limit_s) {
+           const std::string& controller, const std::string& system, bool quiet, const MediaArgs& ma, double wall_limit_s) {
   const auto loaded = load_or_say(file);
   if (!loaded) return 2;
   const ScenarioDef& sc = *loaded;
@@ -66,6 +66,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   RunOptions opt;
   opt.seed = seed;
   opt.controller_path = controller;
+  opt.system_path = system;
   opt.progress = !quiet;
   opt.interrupt = &g_interrupt;
   opt.wall_limit_s = wall_limit_s;
@@ -98,7 +99,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     media->hook(opt);
     r = run_scenario(sc, opt);
   } catch (const std::runtime_error& e) {
-    if (!controller.empty()) {
+    if (!controller.empty() || !system.empty()) {
       std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
       return 2;
     }
@@ -181,7 +182,7 @@ int do_validate(const std::vector<std::string>& paths) {
 int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   CLI::App app{"cargotwin: a physics-backed digital twin of the cargoservice hold"};
   app.require_subcommand(1);
-  std::string file, out, controller, junit;
+  std::string file, out, controller, system, junit;
   std::optional<std::uint64_t> seed;
   bool video = false, snapshots = false, quiet = false;
   auto* run = app.add_subcommand("run", "run one scenario (without a file: the built-in default day)");
@@ -190,7 +191,8 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   run->add_option("--seed", seed, "overrides the scenario's seed");
   run->add_flag("--video", video, "write video.mp4");
   run->add_flag("--snapshots", snapshots, "write snapshots/*.png at every message that changes the hold");
-  run->add_option("--controller", controller, "a controller shared library (.so) instead of the built-in cargo logic");
+  run->add_option("--controller", controller, "a wheel-level plug-in (.so, sim/controller_c.h) instead of the built-in motion layer");
+  run->add_option("--system", system, "a cargo-level plug-in (.so, sim/system_c.h): the system under test instead of the built-in cargo logic");
   run->add_flag("-q,--quiet", quiet, "no progress and no summary");
   MediaArgs ma;
   run->add_option("--fps", ma.fps, "video frames per simulated second (default 30)");
@@ -256,7 +258,7 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
     return rc == 0 ? 0 : 2;
   }
   try {
-    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma, wall_limit);
+    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, system, quiet, ma, wall_limit);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
     for (std::size_t i = 0; i < extra.size(); ++i)

@@ -62,12 +62,12 @@ const RequestRecord* find_request(const RunRecord& run, const std::string& id) {
 
 // "loaded into SLOT1 at t=63.2 s", "rejected (overweight) at t=5 s", "pending (waiting for the container)"
 std::string request_story(const RequestRecord& r) {
-  std::string s = r.outcome.empty() ? std::string("(no outcome)") : r.outcome;
-  if (r.outcome == "loaded" && !r.slot.empty()) s += " into " + r.slot;
+  std::string s = to_string(r.outcome);
+  if (r.outcome == Outcome::loaded && !r.slot.empty()) s += " into " + r.slot;
   if (!r.reason.empty()) s += " (" + r.reason + ")";
-  if (r.outcome != "loaded" && !r.slot.empty()) s += ", slot " + r.slot;
-  const double t = r.outcome == "rejected" ? r.t_decided : r.t_done;
-  if (r.outcome != "pending" && t >= 0) s += " at " + at(t);
+  if (r.outcome != Outcome::loaded && !r.slot.empty()) s += ", slot " + r.slot;
+  const double t = r.outcome == Outcome::rejected ? r.t_decided : r.t_done;
+  if (r.outcome != Outcome::pending && t >= 0) s += " at " + at(t);
   return s;
 }
 
@@ -82,17 +82,17 @@ ExpectationResult check_request(const RequestExpect& x, const RunRecord& run) {
     return res;
   }
   // when the request ended (decided for a rejection, done otherwise), -1 while pending
-  const double t_end = r->outcome == "pending" ? -1 : r->outcome == "rejected" ? r->t_decided : r->t_done;
+  const double t_end = r->outcome == Outcome::pending ? -1 : r->outcome == Outcome::rejected ? r->t_decided : r->t_done;
   // the earlier of the deadline (when given) and the time it ended otherwise
   auto fail_time = [&](double t) {
     if (x.by_s && (t < 0 || *x.by_s < t)) return *x.by_s;
     return t;
   };
-  if (r->outcome != x.outcome) {
+  if (to_string(r->outcome) != x.outcome) {
     res.t_fail = fail_time(t_end);
     // the story of what happened says all the rest
     res.detail = "expected " + x.outcome + ", but it ended " + request_story(*r);
-    if (r->outcome == "pending") res.detail = "expected " + x.outcome + ", but it is still " + request_story(*r) + " at the end of the run";
+    if (r->outcome == Outcome::pending) res.detail = "expected " + x.outcome + ", but it is still " + request_story(*r) + " at the end of the run";
     return res;
   }
   std::vector<std::string> wrong;

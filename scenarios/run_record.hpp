@@ -1,6 +1,7 @@
 #pragma once
 // What one run produced, as plain data: the input to expectation checks and to the report writers.
 // Filled by the runner (scenarios/runner.cpp) while the twin runs; read-only afterwards.
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
@@ -10,10 +11,29 @@
 
 namespace cargotwin::scenarios {
 
+// how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp)
+enum class Outcome { loaded, rejected, failed, pending };
+inline const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::loaded: return "loaded";
+    case Outcome::rejected: return "rejected";
+    case Outcome::failed: return "failed";
+    case Outcome::pending: return "pending";
+  }
+  return "pending";
+}
+// the outcome a text names ("loaded", ...): pending for any other text
+inline Outcome outcome_of(const std::string& s) {
+  for (Outcome o : {Outcome::loaded, Outcome::rejected, Outcome::failed})
+    if (s == to_string(o)) return o;
+  return Outcome::pending;
+}
+
 struct RequestRecord {
   std::string id;         // the timeline action's id (or "req<N>" when the action had none)
+  std::uint64_t seq = 0;  // the bus's sequence number of its load_product
   int pid = 0;
-  std::string outcome;    // loaded | rejected | failed | pending
+  Outcome outcome = Outcome::pending;
   std::string reason;     // rejection/failure reason, or what a pending request waits for
   std::string slot;       // assigned slot, "" if none
   double t_request = 0;   // s

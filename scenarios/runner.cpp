@@ -15,8 +15,14 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "hold/cargo_controller.hpp"
 #include "hold/hold_world.hpp"
+#include "hold/led.hpp"
+#include "hold/motion_layer.hpp"
+#include "hold/productservice.hpp"
+#include "hold/reference_cargo.hpp"
+#include "hold/sonar_device.hpp"
+#include "scenarios/observer.hpp"
+#include "sim/system.hpp"
 #include "sim/term.hpp"
 
 namespace cargotwin::scenarios {
@@ -91,8 +97,17 @@ struct Run::Impl {
   // from the bus when destroyed, and the bus then still asks every attached actor its name
   // (the sanitizer build found a stack-use-after-scope here)
   Client client;
-  std::unique_ptr<sim::Controller> ctl;
-  hold::CargoController* cargo = nullptr;
+  // the environment's given components (the test actor is `client`)
+  hold::ProductService products;
+  hold::SonarDevice sonar_device;
+  hold::Led led;
+  std::unique_ptr<sim::Controller> motion;  // the motion layer: built-in, or a wheel-level library
+  // the system under test, on the other side of the line: only messages cross it
+  std::unique_ptr<sim::System> system;
+  std::unique_ptr<sim::SystemPorts> ports;
+  std::unique_ptr<Observer> obs;
+  std::size_t obs_violations_seen = 0;
+  std::uint64_t motion_every = 1, system_every = 1;  // physics steps between two of their ticks
 
   // the runner's own view of the catalog (a delivered container weighs what its product weighs)
   std::map<int, double> weight_of;
@@ -136,8 +151,6 @@ struct Run::Impl {
   double W = 0, H = 0;
   std::set<int> reported;  // containers already listed as incidents
   std::vector<hold::ContainerPlace> places;  // by container index, reused from step to step
-  // SLOT5 (permanently full) never assigned: watched on the log
-  std::vector<std::string> full_slots;
 
   std::string end_reason = "duration";
   std::uint64_t step = 0;
@@ -181,18 +194,26 @@ struct Run::Impl {
     ccfg["dfree_cm"] = cfg.dfree_cm;
     ccfg["product_timeout_s"] = cfg.product_timeout_s;
     ccfg["controller_hz"] = cfg.controller_hz;
-    ccfg["products"] = nlohmann::json::array();
-    for (const auto& p : sc.products) ccfg["products"].push_back(to_json(p));
-    if (opt.controller_path.empty()) {
-      hold::register_cargo_controller();
-      ctl = sim::make_controller("cargo");
-      cargo = static_cast<hold::CargoController*>(ctl.get());
-    } else {
-      ctl = sim::load_controller_library(opt.controller_path, "cargoservice");
-    }
-    ctl->configure(ccfg);
+    std::vector<hold::Product> catalog;
+    for (const auto& p : sc.products) catalog.push_back({p.pid, p.name, p.weight});
+    products = hold::ProductService(catalog);
+    system = opt.system_path.empty() ? std::unique_ptr<sim::System>(std::make_unique<hold::ReferenceCargo>(ccfg))
+                                     : sim::load_system_library(opt.system_path, ccfg.dump());
+    const nlohmann::json mcfg{{"layout", ccfg["layout"]}, {"controller_hz", cfg.controller_hz}};
+    if (opt.controller_path.empty()) motion = std::make_unique<hold::MotionLayer>();
+    else motion = sim::load_controller_library(opt.controller_path, "basicrobot", hw.robot().params().motor_noload_speed_rad_s);
+    motion->configure(mcfg);
     bus.attach(&client);
-    ctl->start(bus);
+    bus.attach(&products);
+    ports = std::make_unique<sim::SystemPorts>(*system, bus);
+    motion->start(bus);
+    bus.attach(&sonar_device);
+    bus.attach(&led);
+    obs = std::make_unique<Observer>(sc.layout, hw, [this](int pid) {
+      auto it = weight_of.find(pid);
+      return it == weight_of.end() ? 0.0 : it->second;
+    });
+    bus.on_log([this](const sim::Message& m) { obs->on_message(m); });
 
     for (const auto& p : sc.products) weight_of[p.pid] = p.weight;
     for (const auto& a : sc.timeline) pend.push_back({&a});
@@ -202,6 +223,14 @@ struct Run::Impl {
     total_steps = static_cast<std::uint64_t>(std::ceil(sc.duration_s / dt - 1e-9));
     trace_dt = 1.0 / cfg.trace_hz;
     tty = opt.progress && isatty(STDERR_FILENO);
+    // each side at its declared period, in physics steps
+    auto every = [&](double period_s, const char* who) {
+      const double n = period_s / dt;
+      if (!(n >= 0.5) || !std::isfinite(n)) throw std::runtime_error(std::string(who) + ": period_s() " + std::to_string(period_s) + " s is shorter than the physics step");
+      return static_cast<std::uint64_t>(std::max(1L, std::lround(n)));
+    };
+    motion_every = every(motion->period_s(), "the motion layer");
+    system_every = every(system->period_s(), "the system under test");
 
     // snapshot hooks: each logged message that changes the hold
     if (opt.on_hold_change)
@@ -210,8 +239,6 @@ struct Run::Impl {
       });
     W = sc.layout.cols * sc.layout.cell_m;
     H = sc.layout.rows * sc.layout.cell_m;
-    for (const auto& s : sc.layout.slots)
-      if (s.permanently_full) full_slots.push_back(s.name);
   }
 
   sim::Hud hud() const {
@@ -223,18 +250,16 @@ struct Run::Impl {
     h.sonar_cm = hw.last_sonar_cm();
     h.sonar_valid = hw.last_sonar_valid();
     h.led_on = cmd.led_on;
-    if (cargo) {
-      h.load_kg = cargo->cargoservice().current_load_kg();
-      for (const auto& s : cargo->cargoservice().slots())
-        h.slots.push_back({s.name, s.status == hold::SlotStatus::free ? "free" : s.status == hold::SlotStatus::reserved ? "reserved" : "occupied",
-                           s.pid.value_or(0), s.weight_kg});
-      h.robot_task = cargo->cargorobot().task();
-    }
-    for (const auto& s : sc.layout.slots)
-      if (s.permanently_full) h.slots.push_back({s.name, "full", 0, 0});
+    h.load_kg = obs->load_kg();
+    h.slots = obs->slots();
+    h.robot_task = obs->robot_task();
+    // the last six messages but the sonar's readings, which come 20 times a second and would hide the rest
     const auto& log = bus.log();
-    for (std::size_t i = log.size() > 6 ? log.size() - 6 : 0; i < log.size(); ++i)
-      h.last_messages.push_back(std::to_string(log[i].t).substr(0, 6) + " " + log[i].id + "(" + payload_inside(log[i].payload) + ")");
+    std::vector<const sim::Message*> last;
+    for (std::size_t i = log.size(); i-- > 0 && last.size() < 6;)
+      if (log[i].id != "sonardata") last.push_back(&log[i]);
+    for (auto it = last.rbegin(); it != last.rend(); ++it)
+      h.last_messages.push_back(std::to_string((*it)->t).substr(0, 6) + " " + (*it)->id + "(" + payload_inside((*it)->payload) + ")");
     return h;
   }
 
@@ -252,17 +277,8 @@ struct Run::Impl {
         break;
       }
       case ActionKind::deliver_container: {
-        int pid = a.pid.value_or(0);
-        if (!a.pid && cargo) {
-          // the request being served, else the oldest one still pending
-          if (const auto* cur = cargo->cargoservice().current()) pid = cur->pid;
-          else
-            for (const auto& r : cargo->cargoservice().requests())
-              if (r.outcome == "pending") {
-                pid = r.pid;
-                break;
-              }
-        }
+        // by default the request being served, else the oldest one still pending (as the observer sees them)
+        const int pid = a.pid ? *a.pid : obs->pid_to_deliver();
         double mass = 0;
         if (auto it = weight_of.find(pid); it != weight_of.end()) mass = it->second;
         if (mass <= 0) {
@@ -326,14 +342,9 @@ struct Run::Impl {
         bus.request("deleteProduct", "client", "productservice", "product(" + std::to_string(a.pid.value_or(0)) + ")");
         break;
       case ActionKind::productservice_outage:
-        if (cargo) {
-          cargo->productservice().set_outage(true);
-          const double d = a.duration_s.value_or(sc.duration_s);
-          auto* c = cargo;
-          ends.push_back({t + d, [c] { c->productservice().set_outage(false); }});
-        } else {
-          res.warnings.push_back("productservice_outage needs the built-in controller: ignored");
-        }
+        // the productservice is the environment's: the outage works whatever the system under test is
+        products.set_outage(true);
+        ends.push_back({t + a.duration_s.value_or(sc.duration_s), [ps = &products] { ps->set_outage(false); }});
         break;
     }
   }
@@ -423,27 +434,20 @@ struct Run::Impl {
         if (pl.where == hold::ContainerPlace::in_slot) ++per_slot[pl.slot_name];
     for (const auto& [s, n] : per_slot)
       if (n > 1) violate(t, "slot_double: " + s + " holds " + std::to_string(n) + " containers");
-    if (cargo) {
-      const auto& cs = cargo->cargoservice();
-      double sum = 0;
-      for (const auto& s : cs.slots())
-        if (s.status == hold::SlotStatus::occupied) {
-          sum += s.weight_kg;
-          // the logical hold must match the physical one
-          bool there = false;
-          for (std::size_t i = 0; i < ks.size(); ++i) {
-            const auto& pl = places[i];
-            if (ks[i].present && ks[i].pid == s.pid.value_or(-1) && pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) there = true;
-          }
-          if (!there) violate(t, "slot_mismatch: " + s.name + " is occupied by PID " + std::to_string(s.pid.value_or(0)) + " but no such container rests in it");
-        }
-      if (cs.current_load_kg() > cfg.max_load_kg + 1e-9) violate(t, "overload: the load exceeds MaxLoad");
-      if (std::abs(cs.current_load_kg() - sum) > 1e-6) violate(t, "load_mismatch: the load is not the sum of the stored weights");
-      std::map<std::string, int> reserved;
-      for (const auto& r : cs.requests())
-        if (r.outcome == "pending" && !r.slot.empty()) ++reserved[r.slot];
-      for (const auto& [s, n] : reserved)
-        if (n > 1) violate(t, "slot_reserved_twice: " + s);
+    // what the system claims (slot_changed) against the physical hold, and MaxLoad against what lies in it
+    double stored = 0;
+    for (std::size_t i = 0; i < ks.size(); ++i)
+      if (ks[i].present && places[i].where == hold::ContainerPlace::in_slot) stored += ks[i].mass_kg;
+    if (stored > cfg.max_load_kg + 1e-9) violate(t, "overload: the stored containers weigh more than MaxLoad");
+    for (const auto& [slot, claim] : obs->claims()) {
+      if (claim != SlotClaim::occupied) continue;
+      bool there = false;
+      for (std::size_t i = 0; i < ks.size(); ++i) there = there || (ks[i].present && places[i].where == hold::ContainerPlace::in_slot && places[i].slot_name == slot);
+      if (!there) violate(t, "slot_mismatch: " + slot + " is occupied (slot_changed) but no container rests in it");
+    }
+    for (; obs_violations_seen < obs->violations().size(); ++obs_violations_seen) {
+      const auto& v = obs->violations()[obs_violations_seen];
+      violate(v.t, v.what);
     }
     return true;
   }
@@ -488,9 +492,6 @@ struct Run::Impl {
         const auto& m = log[log_seen];
         for (auto& p : pend)
           if (!p.fired && p.a->by_message() && p.due < 0 && p.a->on == m.id && ++p.seen == p.a->nth) p.due = m.t + p.a->delay_s;
-        for (const auto& fs_name : full_slots)
-          if (m.id == "slot_changed" && sim::first_arg(m.payload) == fs_name)
-            violate(m.t, "slot5_assigned: " + fs_name + " (permanently full) changed: " + m.payload);
       }
       for (auto& p : pend) {
         const double due = p.a->at_s ? *p.a->at_s : p.due;
@@ -500,11 +501,32 @@ struct Run::Impl {
         }
       }
       bus.deliver();
+    }
+    // the environment's devices and motion layer, then the system under test, each at its period
+    if (step % motion_every == 0) {
+      bus.set_now(t);
       view = sim::SensorView{};
       view.t = t;
       hw.sense(view);
-      ctl->step(view, cmd, bus);
-      bus.deliver();
+      if (view.sonar_fresh) sonar_device.on_reading(view.sonar_cm, view.sonar_valid, bus);
+      try {
+        motion->step(view, cmd, bus);
+      } catch (const sim::CommandError& e) {
+        // refused at the boundary: the physics never sees it
+        res.failure = std::string(e.what()) + " at t=" + std::to_string(t);
+        end_reason = "failed";
+        done = true;
+        return false;
+      }
+    }
+    if (step % system_every == 0) {
+      bus.set_now(t);
+      ports->tick(t);
+    }
+    if (step % static_cast<std::uint64_t>(per_tick) == 0 || step % motion_every == 0 || step % system_every == 0) bus.deliver();
+    if (step % static_cast<std::uint64_t>(per_tick) == 0) {
+      cmd.led_on = led.lit(t);
+      obs->on_tick(t);
       if (opt.record_samples) res.record.samples.push_back(sample(t));
       // hold-changing messages: hand the scene to the snapshot hook
       if (opt.on_hold_change && !hold_changes.empty()) {
@@ -520,14 +542,11 @@ struct Run::Impl {
       if (sc.stop_when_idle) {
         bool spent = ends.empty();
         for (const auto& p : pend) spent = spent && p.fired;
-        bool requests_done = true;
-        if (cargo) {
-          for (const auto& r : cargo->cargoservice().requests()) requests_done = requests_done && r.outcome != "pending";
-          requests_done = requests_done && !cargo->cargorobot().busy() && !cargo->basicrobot().busy();
-        }
+        const bool requests_done = obs->all_ended();
+        // at HOME and still (not turning either): what the twin sees of a robot with nothing to do
         const auto tr = hw.robot().truth();
         const int cx = cell_of(tr.x_m), cy = cell_of(tr.y_m);
-        const bool home = cx == sc.layout.home.x && cy == sc.layout.home.y && tr.speed_mps < 0.01;
+        const bool home = cx == sc.layout.home.x && cy == sc.layout.home.y && tr.speed_mps < 0.01 && std::abs(tr.omega_rad_s) < 0.01;
         if (spent && requests_done && home && bus.idle()) {
           if (idle_since < 0) idle_since = t;
           if (t - idle_since >= 1.0) {
@@ -607,24 +626,16 @@ struct Run::Impl {
     rec.end_reason = end_reason;
     rec.log = bus.log();
     for (auto& m : rec.log) m.t = tr6(m.t);
-    if (cargo) {
-      for (const auto& r : cargo->cargoservice().requests()) {
-        RequestRecord q;
-        auto it = request_ids.find(r.seq);
-        q.id = it != request_ids.end() ? it->second : "seq" + std::to_string(r.seq);
-        q.pid = r.pid;
-        q.outcome = r.outcome;
-        q.reason = r.outcome == "pending" ? r.waiting : r.reason;
-        q.slot = r.slot;
-        q.t_request = tr6(r.t_request);
-        q.t_decided = r.t_decided < 0 ? -1 : tr6(r.t_decided);
-        q.t_done = r.t_done < 0 ? -1 : tr6(r.t_done);
-        rec.requests.push_back(q);
-      }
+    for (auto q : obs->records(request_ids)) {
+      q.t_request = tr6(q.t_request);
+      q.t_decided = q.t_decided < 0 ? -1 : tr6(q.t_decided);
+      q.t_done = q.t_done < 0 ? -1 : tr6(q.t_done);
+      rec.requests.push_back(q);
     }
+    for (const auto& w : ports->warnings()) res.warnings.push_back(w);
     // every request ends as exactly one outcome (or pending with what it waits for)
     for (const auto& q : rec.requests)
-      if (q.outcome == "pending" && q.reason.empty()) violate(rec.sim_time_s, "request_dropped: request " + q.id + " is pending with nothing to wait for");
+      if (q.outcome == Outcome::pending && q.reason.empty()) violate(rec.sim_time_s, "request_dropped: request " + q.id + " is pending with nothing to wait for");
     // the final state, from ground truth
     auto& fin = rec.final;
     for (const auto& s : sc.layout.slots)
@@ -694,7 +705,7 @@ sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }
 const ScenarioDef& Run::scenario() const { return impl_->sc; }
 const sim::Bus& Run::bus() const { return impl_->bus; }
 const hold::HoldWorld& Run::world() const { return impl_->hw; }
-const hold::CargoController* Run::cargo() const { return impl_->cargo; }
+const Observer& Run::observer() const { return *impl_->obs; }
 bool Run::led_on() const { return impl_->cmd.led_on; }
 const RunRecord& Run::record() const { return impl_->res.record; }
 const std::vector<std::string>& Run::warnings() const { return impl_->res.warnings; }
@@ -771,7 +782,7 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
     ordered_json o;
     o["id"] = q.id;
     o["pid"] = q.pid;
-    o["outcome"] = q.outcome;
+    o["outcome"] = to_string(q.outcome);
     o["reason"] = q.reason.empty() ? ordered_json(nullptr) : ordered_json(q.reason);
     o["slot"] = q.slot.empty() ? ordered_json(nullptr) : ordered_json(q.slot);
     o["t_request"] = q.t_request;

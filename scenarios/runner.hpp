@@ -30,7 +30,6 @@
 namespace cargotwin::hold {
 class HoldWorld;
 struct HoldWorldConfig;
-class CargoController;
 }  // namespace cargotwin::hold
 
 namespace cargotwin::sim {
@@ -39,9 +38,12 @@ struct Commands;
 
 namespace cargotwin::scenarios {
 
+class Observer;
+
 struct RunOptions {
   std::optional<std::uint64_t> seed;     // overrides the scenario's seed
-  std::string controller_path;           // a controller shared library; "" = the built-in "cargo"
+  std::string system_path;               // a cargo-level library (sim/system_c.h); "" = the built-in cargo logic
+  std::string controller_path;           // a wheel-level library (sim/controller_c.h) replacing the motion layer; "" = built-in
   bool progress = false;                 // progress lines on stderr
   double wall_limit_s = 0;               // 0 = none; else the run ends as failed ("wall_limit")
   const std::atomic<bool>* interrupt = nullptr;  // set by a signal handler: end cleanly, marked interrupted
@@ -101,7 +103,7 @@ class Run {
   const ScenarioDef& scenario() const;
   const sim::Bus& bus() const;
   const hold::HoldWorld& world() const;
-  const hold::CargoController* cargo() const;  // nullptr for a controller library
+  const Observer& observer() const;            // requests and slots as the twin sees them
   bool led_on() const;                         // the LED actuator's command
   const RunRecord& record() const;             // violations and incidents so far
   const std::vector<std::string>& warnings() const;

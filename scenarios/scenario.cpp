@@ -871,7 +871,9 @@ const std::vector<std::string>& known_message_ids() {
       "take_container", "containertaken", "takefailed", "release_container", "containerreleased", "releasefailed",
       // events
       "stop", "resume", "alarm", "container_trigger", "container_absence", "sonar_error", "problem_solved",
-      "slot_changed", "sonar_changed", "led_changed", "sonardata"};
+      "slot_changed", "sonar_changed", "led_changed", "sonardata",
+      // the LED device
+      "led"};
   return ids;
 }
 

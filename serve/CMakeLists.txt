@@ -25,5 +25,3 @@ configure_file(page_files.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/page_files.cpp @ONL
 cargotwin_library(serve)
 target_sources(cargotwin_serve PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/page_files.cpp)
 target_link_libraries(cargotwin_serve PUBLIC cargotwin::scenarios PRIVATE PkgConfig::HTTPLIB Threads::Threads)
-# the command: `cargotwin serve` is one of its subcommands
-target_link_libraries(cargotwin PRIVATE cargotwin::serve)

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <numbers>
 
-#include "hold/cargo_controller.hpp"
+#include "scenarios/observer.hpp"
 #include "hold/hold_world.hpp"
 #include "render/image.hpp"
 #include "render/renderer.hpp"
@@ -25,10 +25,6 @@ constexpr double max_step_wall_s = 0.05;      // wall time spent stepping before
 constexpr std::size_t kept_warnings = 20;
 
 double r3(double v) { return std::round(v * 1000) / 1000; }
-
-const char* status_text(hold::SlotStatus s) {
-  return s == hold::SlotStatus::free ? "free" : s == hold::SlotStatus::reserved ? "reserved" : "occupied";
-}
 
 json message_json(const sim::Message& m) {
   return {{"t", r3(m.t)}, {"seq", m.seq}, {"type", std::string(sim::to_string(m.type))}, {"id", m.id},
@@ -155,22 +151,20 @@ void LiveTwin::sample_sonar() {
 json LiveTwin::state(bool full) const {
   const auto& sc = sc_;
   const auto& hw = run_->world();
-  const auto* cargo = run_->cargo();
+  const auto& obs = run_->observer();
   json j;
   j["t"] = r3(run_->time());
   j["speed"] = speed_;
   j["lagging"] = lagging_;
   j["ended"] = run_->done();
   // the hold
+  // what the twin sees: the physical hold, the replies and the system's slot_changed events
   json slots = json::array();
-  if (cargo)
-    for (const auto& s : cargo->cargoservice().slots())
-      slots.push_back({{"name", s.name}, {"status", status_text(s.status)}, {"pid", s.pid ? json(*s.pid) : json(nullptr)},
-                       {"weight_kg", s.pid ? json(s.weight_kg) : json(nullptr)}});
-  for (const auto& s : sc.layout.slots)
-    if (s.permanently_full) slots.push_back({{"name", s.name}, {"status", "full"}, {"pid", nullptr}, {"weight_kg", nullptr}});
+  for (const auto& s : obs.slots())
+    slots.push_back({{"name", s.name}, {"status", s.status}, {"pid", s.pid ? json(s.pid) : json(nullptr)},
+                     {"weight_kg", s.pid ? json(s.weight_kg) : json(nullptr)}});
   j["slots"] = slots;
-  j["load_kg"] = cargo ? r3(cargo->cargoservice().current_load_kg()) : 0.0;
+  j["load_kg"] = r3(obs.load_kg());
   j["max_load_kg"] = sc.config.max_load_kg;
   j["led"] = run_->led_on() ? "on" : "off";
   j["sonar"] = {{"cm", r3(hw.last_sonar_cm())}, {"valid", hw.last_sonar_valid()}, {"dfree_cm", sc.config.dfree_cm}};
@@ -183,7 +177,7 @@ json LiveTwin::state(bool full) const {
                 {"yaw_deg", r3(yaw * 180 / std::numbers::pi)},
                 {"cell", {static_cast<int>(std::floor(tr.x_m / cell)), static_cast<int>(std::floor(tr.y_m / cell))}},
                 {"speed_mps", r3(tr.speed_mps)},
-                {"task", cargo ? cargo->cargorobot().task() : std::string()}};
+                {"task", obs.robot_task()}};
   // the containers, from ground truth
   json ks = json::array();
   for (const auto& k : hw.containers()) {
@@ -201,11 +195,11 @@ json LiveTwin::state(bool full) const {
   j["containers"] = ks;
   // the requests, newest last (the last 20)
   json rq = json::array();
-  if (cargo) {
-    const auto& all = cargo->cargoservice().requests();
+  {
+    const auto all = obs.records({});
     for (std::size_t i = all.size() > 20 ? all.size() - 20 : 0; i < all.size(); ++i) {
       const auto& r = all[i];
-      rq.push_back({{"seq", r.seq}, {"pid", r.pid}, {"outcome", r.outcome}, {"reason", r.outcome == "pending" ? r.waiting : r.reason},
+      rq.push_back({{"seq", r.seq}, {"pid", r.pid}, {"outcome", scenarios::to_string(r.outcome)}, {"reason", r.reason},
                     {"slot", r.slot}});
     }
   }
@@ -244,6 +238,8 @@ void LiveTwin::publish(bool full) {
   json fresh = json::array();
   const auto& log = run_->bus().log();
   for (; log_published_ < log.size(); ++log_published_) {
+    // the sonar device's readings (20 a second) are the page's sonar chart, not lines of its message list
+    if (log[log_published_].id == "sonardata") continue;
     json m = message_json(log[log_published_]);
     fresh.push_back(m);
     messages_.push_back(std::move(m));

@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -62,9 +63,6 @@ class Controller {
   virtual void start(Bus& bus) = 0;
   // one tick: read sensors (and the bus, on which the controller's actors are attached), write commands
   virtual void step(const SensorView& view, Commands& out, Bus& bus) = 0;
-  // optional save/restore of the controller's state (JSON), for snapshots
-  virtual nlohmann::json save() const { return nlohmann::json::object(); }
-  virtual void restore(const nlohmann::json&) {}
 };
 
 using ControllerFactory = std::function<std::unique_ptr<Controller>()>;
@@ -74,8 +72,16 @@ void register_controller(const std::string& name, ControllerFactory f);
 std::unique_ptr<Controller> make_controller(const std::string& name);  // nullptr if unknown
 std::vector<std::string> controller_names();
 
-// a controller from a shared library exporting the C entry point of sim/controller_c.h.
-// throws std::runtime_error naming the file and what is missing.
-std::unique_ptr<Controller> load_controller_library(const std::string& path, const std::string& actor_name);
+// a command that breaks the boundary's rules (a NaN or too fast wheel speed, an unknown gripper
+// command): thrown by a library controller's step(), before the command reaches the physics
+struct CommandError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// a controller from a shared library exporting the C entry point of sim/controller_c.h (version 2,
+// or version 1); it is attached to the bus as actor_name. max_wheel_rad_s: the wheel set points'
+// limit. Throws std::runtime_error naming the file and what is missing.
+std::unique_ptr<Controller> load_controller_library(const std::string& path, const std::string& actor_name,
+                                                    double max_wheel_rad_s = 12.0);
 
 }  // namespace cargotwin::sim

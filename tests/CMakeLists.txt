@@ -39,12 +39,15 @@ endforeach()
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
 target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})
 set_target_properties(test_plugin_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+add_library(test_plugin_controller_v2 MODULE sim/plugin_controller_v2.c)
+target_include_directories(test_plugin_controller_v2 PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(test_plugin_controller_v2 PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 # a broken controller (NaN wheel speeds): the guard rails must end its run as failed, with the reason
 add_library(test_nan_controller MODULE scenarios/nan_controller.c)
 target_include_directories(test_nan_controller PRIVATE ${PROJECT_SOURCE_DIR})
 set_target_properties(test_nan_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 if(TARGET test_scenarios)
-  add_dependencies(test_scenarios cargotwin test_plugin_controller test_nan_controller)
+  add_dependencies(test_scenarios cargotwin test_plugin_controller test_plugin_controller_v2 test_nan_controller)
 endif()
 
 # libFuzzer targets (CARGOTWIN_FUZZ=ON, clang only)
@@ -60,3 +63,25 @@ add_test(NAME serve/e2e-browser
                  ${PROJECT_SOURCE_DIR}/tests/serve/data/empty-hold.json ${PROJECT_BINARY_DIR}/serve-e2e)
 # alone: it runs the twin in real time beside a browser, and the wall-clock tests of batch must not share the cores with it
 set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
+# the built-in cargo logic loaded as the cargo-level plug-in (build/libcargo.so) gives the same
+# events.jsonl, report and state hash as in process, over the whole catalog
+add_test(NAME catalog-as-library
+         COMMAND ${CMAKE_COMMAND} -DCARGOTWIN=$<TARGET_FILE:cargotwin> -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DMODE=library
+                 -DSYSTEM=$<TARGET_FILE:cargo> -DOUT=${PROJECT_BINARY_DIR}/catalog-as-library -P ${PROJECT_SOURCE_DIR}/tests/golden/catalog.cmake)
+set_tests_properties(catalog-as-library PROPERTIES TIMEOUT 1200)
+# determinism pinned: every catalog scenario's state hash is the golden file's
+add_test(NAME catalog-golden-hashes
+         COMMAND ${CMAKE_COMMAND} -DCARGOTWIN=$<TARGET_FILE:cargotwin> -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DMODE=golden
+                 -DOUT=${PROJECT_BINARY_DIR}/catalog-golden -P ${PROJECT_SOURCE_DIR}/tests/golden/catalog.cmake)
+set_tests_properties(catalog-golden-hashes PROPERTIES TIMEOUT 1200)
+
+# a cargo-level plug-in written from the headers alone, with a policy unlike the built-in one
+add_library(test_simple_system MODULE plugins/simple_system.c)
+target_include_directories(test_simple_system PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(test_simple_system PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+if(TARGET test_scenarios)
+  add_dependencies(test_scenarios cargo test_simple_system)
+endif()
+# the folders' layering holds: no include goes up (tests/layering.cmake)
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/tests/layering.cmake)

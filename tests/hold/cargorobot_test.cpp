@@ -37,7 +37,7 @@ class FakeBasicRobot : public sim::Actor {
     REQUIRE(pending);
     const auto m = *pending;
     pending.reset();
-    if (m.id == "moverobot") bus.reply("moverobotdone", name_, m.from, "moverobotok(done)");
+    if (m.id == "moverobot") bus.reply("moverobotdone", name_, m.from, "moverobotdone(ok)");
     else bus.reply("setdirectiondone", name_, m.from, m.payload);
     if (deliver) bus.deliver();
   }

@@ -340,7 +340,7 @@ TEST_CASE("sonar_error stops, lights the LED, and nothing new starts; problem_so
   CHECK(r.cs.stopped());
   CHECK(r.cs.led_on());
   CHECK_FALSE(r.cs.sonar_ok());
-  CHECK(r.led.on());
+  CHECK(r.led.lit(0));
   // while stopped: the container comes but no move starts; a new request is not looked up
   r.container_arrives();
   r.load(2);
@@ -355,7 +355,7 @@ TEST_CASE("sonar_error stops, lights the LED, and nothing new starts; problem_so
   CHECK(events_since(r.bus, from2) == std::vector<std::string>{"problem_solved: problem_solved(ok)",
                                                                "led_changed: led_changed(off)",
                                                                "sonar_changed: sonar_changed(ok)", "resume: resume(ok)"});
-  CHECK_FALSE(r.led.on());
+  CHECK_FALSE(r.led.lit(0));
   CHECK_FALSE(r.cs.stopped());
   // the interrupted request goes on, and only it: the queued one waits for its end
   REQUIRE(r.robot.moves.size() == 1);

@@ -2,6 +2,8 @@
 // contact sheets and trajectory plots. No OpenGL needed.
 #include <catch2/catch.hpp>
 
+#include "tests/tool_required.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -122,7 +124,7 @@ TEST_CASE("lines, polylines and markers land where they are drawn", "[image]") {
 
 TEST_CASE("text is drawn with the DejaVu fonts", "[image]") {
   if (!detail::font_available(Font::sans)) {
-    WARN("DejaVu fonts not found in " << detail::font_dir() << " (apt-get install fonts-dejavu-core)");
+    cargotwin::testing::tool_missing("DejaVu fonts not found in " + std::string(detail::font_dir()) + " (apt-get install fonts-dejavu-core)");
     return;
   }
   Image img(200, 40);

@@ -3,6 +3,8 @@
 // sample pictures of the tf25-like scene written under the build folder.
 #include <catch2/catch.hpp>
 
+#include "tests/tool_required.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -32,7 +34,7 @@ std::unique_ptr<Renderer> make(int w, int h, const std::string& camera, bool hud
 
 // skip the GL checks (with a warning) when OSMesa is not built in or cannot start here
 bool gl_or_warn(const Renderer& r) {
-  if (!r.available()) WARN("OSMesa renderer not available: " << r.why_not());
+  if (!r.available()) cargotwin::testing::tool_missing("OSMesa renderer not available: " + r.why_not());
   return r.available();
 }
 

@@ -2,6 +2,8 @@
 // present), odd frame sizes, and clean failures (ffmpeg missing, wrong frame size).
 #include <catch2/catch.hpp>
 
+#include "tests/tool_required.hpp"
+
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -45,7 +47,7 @@ Image frame(int w, int h, int i) {
 
 TEST_CASE("the video writer makes a playable H.264 mp4", "[video]") {
   if (!VideoWriter::ffmpeg_available()) {
-    WARN("ffmpeg not found: video test skipped (apt-get install ffmpeg)");
+    cargotwin::testing::tool_missing("ffmpeg not found: video test skipped (apt-get install ffmpeg)");
     return;
   }
   const std::string path = tmp_dir() + "/clip.mp4";
@@ -79,7 +81,7 @@ TEST_CASE("the video writer makes a playable H.264 mp4", "[video]") {
   in.read(head.data(), 12);
   CHECK(std::string(head.data() + 4, 4) == "ftyp");
   if (run("command -v ffprobe").empty()) {
-    WARN("ffprobe not found: only the file's magic was checked");
+    cargotwin::testing::tool_missing("ffprobe not found: only the file's magic was checked");
     return;
   }
   const std::string info = run("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
@@ -89,7 +91,7 @@ TEST_CASE("the video writer makes a playable H.264 mp4", "[video]") {
 
 TEST_CASE("odd frame sizes are padded to even ones", "[video]") {
   if (!VideoWriter::ffmpeg_available()) {
-    WARN("ffmpeg not found: video test skipped");
+    cargotwin::testing::tool_missing("ffmpeg not found: video test skipped");
     return;
   }
   const std::string path = tmp_dir() + "/odd.mp4";
@@ -114,7 +116,7 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
     CHECK_FALSE(VideoWriter::ffmpeg_available("/nonexistent/ffmpeg"));
   }
   SECTION("a frame of the wrong size") {
-    if (!VideoWriter::ffmpeg_available()) return;
+    if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
     VideoWriter v;
     REQUIRE(v.open(path, 64, 64));
     CHECK_FALSE(v.write(Image(32, 32)));
@@ -123,7 +125,7 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
     CHECK_FALSE(v.is_open());
   }
   SECTION("ffmpeg refusing its arguments") {
-    if (!VideoWriter::ffmpeg_available()) return;
+    if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
     VideoWriter v;
     REQUIRE(v.open(path, 64, 64, {.preset = "no-such-preset"}));
     bool ok = true;

@@ -208,7 +208,7 @@ TEST_CASE("the wall-clock limit of a run ends it as failed, with the reason", "[
   CHECK(half_written(out).empty());
 }
 
-TEST_CASE("a controller that drives the physics into NaN: the run fails with the reason, no hang, no crash", "[cli][physics][plugin]") {
+TEST_CASE("a controller that commands NaN wheel speeds: refused at the boundary, the run fails with the reason, no hang, no crash", "[cli][physics][plugin]") {
   const fs::path dir = scratch("cli/nan");
   const fs::path out = dir / "out", err = dir / "stderr.txt";
   const std::string so = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_nan_controller.so";
@@ -219,8 +219,11 @@ TEST_CASE("a controller that drives the physics into NaN: the run fails with the
   const json r = json::parse(slurp(out / "report.json"));
   CHECK(r.at("passed") == false);
   CHECK(r.at("end_reason") == "failed");
-  CHECK(r.at("failure").get<std::string>().find("numerical trouble") != std::string::npos);
-  CHECK(r.at("sim_time_s").get<double>() < 10);  // caught within moments of the NaN (at t = 1 s)
+  // named at the boundary, before Bullet saw it: the field, the value, the limit
+  const std::string why = r.at("failure").get<std::string>();
+  CHECK(why.find("wheel_left_rad_s = nan") != std::string::npos);
+  CHECK(why.find("allowed: a finite number within +-12") != std::string::npos);
+  CHECK(r.at("sim_time_s").get<double>() < 1.1);  // at the first NaN (t = 1 s)
 }
 
 // libOSMesa (and with it Mesa's libLLVM) is loaded only by a run that draws: what the dynamic

@@ -57,7 +57,7 @@ RequestRecord request(const std::string& outcome, const std::string& reason, con
   RequestRecord r;
   r.id = "r1";
   r.pid = 17;
-  r.outcome = outcome;
+  r.outcome = outcome_of(outcome);
   r.reason = reason;
   r.slot = slot;
   r.t_request = 1;

@@ -5,6 +5,8 @@
 // The GL checks are skipped (with a warning) where OSMesa cannot start.
 #include <catch2/catch.hpp>
 
+#include "tests/tool_required.hpp"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -55,7 +57,7 @@ std::string slurp(const fs::path& p) {
 
 bool gl_or_warn() {
   auto r = render::Renderer::create({});
-  if (!r->available()) WARN("OSMesa renderer not available: " << r->why_not());
+  if (!r->available()) cargotwin::testing::tool_missing("OSMesa renderer not available: " + r->why_not());
   return r->available();
 }
 
@@ -356,7 +358,7 @@ TEST_CASE("the first failure is the earliest of violations, failed expectations 
 TEST_CASE("the video is an H.264 MP4 with fps frames per simulated second, renamed when complete", "[media]") {
   if (!gl_or_warn()) return;
   if (!render::VideoWriter::ffmpeg_available()) {
-    WARN("ffmpeg not found: video not tested");
+    cargotwin::testing::tool_missing("ffmpeg not found: video not tested");
     return;
   }
   const ScenarioDef sc = scenario(k_one_load);

@@ -67,8 +67,16 @@ TEST_CASE("the command: a passing run exits 0 and writes every output", "[runner
   std::istringstream ev(slurp(dir / "out" / "events.jsonl"));
   std::string line;
   std::getline(ev, line);
+  // the first message is the sonar device's first reading, at t = 0
   const auto first = nlohmann::json::parse(line);
-  CHECK(first["qak"] == "msg(load_product,request,client,cargoservice,product(5),1)");
+  CHECK(first["qak"].get<std::string>().rfind("msg(sonardata,event,sonar,none,distance(", 0) == 0);
+  nlohmann::json load;
+  while (std::getline(ev, line) && load.is_null()) {
+    const auto m = nlohmann::json::parse(line);
+    if (m["id"] == "load_product") load = m;
+  }
+  REQUIRE(!load.is_null());
+  CHECK(load["qak"] == "msg(load_product,request,client,cargoservice,product(5)," + std::to_string(load["seq"].get<long>()) + ")");
   CHECK(slurp(dir / "out" / "trace.csv").rfind("t,x_m,y_m,yaw_deg,v_mps,omega_dps,wheel_left_rad_s,wheel_right_rad_s,carrying,sonar_cm,led\n", 0) == 0);
 }
 
@@ -141,11 +149,15 @@ TEST_CASE("batch: runs in parallel, a killed run is a failed case, the batch goe
   CHECK(junit.find("wall-clock limit") != std::string::npos);
 }
 
-TEST_CASE("a controller built separately runs in the twin through the C entry point", "[runner][plugin][physics]") {
+TEST_CASE("a wheel-level controller of version 1 still runs in the twin in place of the motion layer", "[runner][plugin][physics]") {
   const auto dir = scratch("plugin");
-  const auto f = write(dir, "s.json", R"({ "name": "plugin", "duration_s": 5, "stop_when_idle": false, "layout": "tf25",
-    "products": [], "timeline": [ { "id": "r1", "at": 0.5, "do": "request_load", "pid": 1 } ],
-    "expect": [ { "message": "loadRefused", "payload": "plugin_says_no", "count": 1 } ] })");
+  // the built-in cargo logic asks the plug-in (now "basicrobot") to move; it refuses every request
+  const auto f = write(dir, "s.json", R"({ "name": "plugin", "duration_s": 30, "layout": "tf25",
+    "products": [ { "productId": 5, "name": "p5", "weight": 50 } ],
+    "timeline": [ { "id": "r1", "at": 0.5, "do": "request_load", "pid": 5 },
+                  { "id": "d1", "at": 0.6, "do": "deliver_container", "pid": 5 } ],
+    "expect": [ { "message": "moverobotfailed", "payload": "n,plugin_says_no", "min_count": 1 },
+                { "request": "r1", "outcome": "failed", "reason": "path_blocked_to_ioport" } ] })");
   const std::string lib = std::string(CARGOTWIN_BINARY_DIR) + "/libtest_plugin_controller.so";
   REQUIRE(fs::exists(lib));
   CHECK(exit_status(bin + " run " + f.string() + " --quiet --controller " + lib + " --out " + (dir / "out").string()) == 0);

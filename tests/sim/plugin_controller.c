@@ -1,7 +1,8 @@
-/* A minimal controller built separately, as a team would build its own cargo logic: it is loaded
- * with `cargotwin run --controller libtest_plugin_controller.so` through sim/controller_c.h.
- * It refuses every load_product with loadRefused: refused(plugin_says_no), drives both wheels at
- * 4 rad/s for the first 2 s of simulated time, then brakes. */
+/* A minimal wheel-level controller of the older version 1 (sim/controller_c.h), built separately:
+ * loaded with `cargotwin run --controller libtest_plugin_controller.so`, it replaces the motion
+ * layer as the actor "basicrobot". It answers every request it gets with
+ * moverobotfailed(n,plugin_says_no), drives both wheels at 4 rad/s for the first 2 s of simulated
+ * time, then brakes. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,7 +11,7 @@
 
 typedef struct {
   double period;
-  int pending; /* load requests to answer */
+  int pending; /* requests to answer */
   char from[8][64];
 } plugin;
 
@@ -25,15 +26,16 @@ static double period_s(void* self) { return ((plugin*)self)->period; }
 static void on_message(void* self, double t, const char* type, const char* id, const char* from, const char* to,
                        const char* payload) {
   plugin* p = self;
-  (void)t; (void)to; (void)payload;
-  if (strcmp(type, "request") == 0 && strcmp(id, "load_product") == 0 && p->pending < 8) {
+  (void)t; (void)to; (void)payload; (void)id;
+  if (strcmp(type, "request") == 0 && p->pending < 8) {
     strncpy(p->from[p->pending], from, 63);
     p->pending++;
   }
 }
 static void step(void* self, const ct_sensor_view* v, ct_commands* out, void* engine, ct_send_fn send) {
   plugin* p = self;
-  for (int i = 0; i < p->pending; ++i) send(engine, "reply", "loadRefused", p->from[i], "refused(plugin_says_no)");
+  /* version 1 may send only from step */
+  for (int i = 0; i < p->pending; ++i) send(engine, "reply", "moverobotfailed", p->from[i], "moverobotfailed(n,plugin_says_no)");
   p->pending = 0;
   const int driving = v->t < 2.0;
   out->wheel_left_rad_s = driving ? 4.0 : 0.0;
