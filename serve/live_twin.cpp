@@ -62,6 +62,7 @@ LiveTwin::~LiveTwin() { stop(); }
 void LiveTwin::build_run() {
   scenarios::RunOptions ro;
   ro.record_samples = false;
+  ro.system_path = opt_.system_path;
   run_ = std::make_unique<scenarios::Run>(sc_, ro);
   log_published_ = 0;
   sonar_new_.clear();

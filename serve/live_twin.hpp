@@ -35,6 +35,7 @@ struct LiveOptions {
   int camera_width = 640, camera_height = 360;
   std::string camera = "overview";
   std::string render_backend = "auto";  // "null": no camera
+  std::string system_path;              // a cargo-level plug-in; "" = the built-in cargo logic
 };
 
 class LiveTwin final : public TwinPort {

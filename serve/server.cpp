@@ -1,5 +1,6 @@
 #include "serve/server.hpp"
 
+#include <optional>
 #include <httplib.h>
 #include <signal.h>
 
@@ -195,7 +196,16 @@ int serve_main(const ServeOptions& o) {
     return 2;
   }
 
-  LiveTwin twin(sc, lo);
+  lo.system_path = o.system;
+  std::optional<LiveTwin> live;
+  try {
+    live.emplace(sc, lo);
+  } catch (const std::runtime_error& e) {
+    // a system library that cannot be loaded or refuses its configuration
+    std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    return 2;
+  }
+  LiveTwin& twin = *live;
   HttpServer server(twin, o.host);
   const int port = server.bind(o.port);
   if (port < 0) {
@@ -235,6 +245,7 @@ scenarios::ExtraCommand serve_command() {
     s->add_option("--camera-fps", o->camera_fps, "camera frames per wall second (default 4)");
     s->add_option("--size", o->size, "camera picture size WxH (default 640x360)");
     s->add_flag("--no-camera", o->no_camera, "no rendered camera view");
+    s->add_option("--system", o->system, "a cargo-level plug-in (.so, sim/system_c.h) instead of the built-in cargo logic");
     return s;
   };
   c.run = [o] { return serve_main(*o); };

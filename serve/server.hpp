@@ -23,6 +23,7 @@ struct ServeOptions {
   std::string camera = "overview";
   std::string size = "640x360";
   bool no_camera = false;
+  std::string system;         // a cargo-level plug-in (.so); "" = the built-in cargo logic
 };
 
 inline constexpr int max_streams = 8;
