@@ -3,7 +3,7 @@ project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
 
 # cargotwin: a physics-backed digital twin of the cargoservice hold.
 # folders are libraries; dependencies point one way: sim <- robot <- hold <- scenarios, sim <- render <- scenarios,
-# scenarios <- serve (the live web view).
+# scenarios <- serve (the live web view); sim <- wire (the QAK wire over TCP).
 
 option(CARGOTWIN_BUILD_TESTS "build the Catch2 test suite" ON)
 option(CARGOTWIN_WITH_RENDER "build the OSMesa renderer (off: a null backend, no OpenGL)" ON)
@@ -31,6 +31,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 
 add_subdirectory(sim)
+add_subdirectory(wire)
 add_subdirectory(robot)
 add_subdirectory(hold)
 add_subdirectory(render)

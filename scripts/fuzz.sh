@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # runs the libFuzzer targets of tests/fuzz, one after the other, each for SECONDS.
-# usage: scripts/fuzz.sh BUILD_DIR SECONDS [TARGET...]    (targets: scenario layout products payload)
+# usage: scripts/fuzz.sh BUILD_DIR SECONDS [TARGET...]    (targets: scenario layout products payload qakline)
 #   BUILD_DIR is configured with -DCARGOTWIN_FUZZ=ON and clang, e.g.
 #   CC=clang-14 CXX=clang++-14 cmake -S . -B build-asan -DCARGOTWIN_SANITIZE=ON -DCARGOTWIN_FUZZ=ON
-#   cmake --build build-asan -j2 --target fuzz_scenario fuzz_layout fuzz_products fuzz_payload
+#   cmake --build build-asan -j2 --target fuzz_scenario fuzz_layout fuzz_products fuzz_payload fuzz_qakline
 # The corpus grows in BUILD_DIR/fuzz/<target>/corpus (seeded from the repository: tests/fuzz/corpus,
 # the catalog, the layouts, tests/bad-inputs); a finding is written to BUILD_DIR/fuzz/<target>/ as
 # crash-*, timeout-* or oom-*, and the script exits 1. Each target's log: BUILD_DIR/fuzz/<target>.log.
@@ -13,7 +13,7 @@ build="$(cd "$1" && pwd)"
 seconds="$2"
 shift 2
 targets=("$@")
-[[ ${#targets[@]} -gt 0 ]] || targets=(scenario layout products payload)
+[[ ${#targets[@]} -gt 0 ]] || targets=(scenario layout products payload qakline)
 status=0
 for t in "${targets[@]}"; do
   bin="$build/fuzz_$t"
@@ -26,7 +26,8 @@ for t in "${targets[@]}"; do
     layout) seeds+=("$root/scenarios/layouts"); dict=(-dict="$root/tests/fuzz/scenario.dict") ;;
     products) seeds+=("$root/scenarios/catalog/data"); dict=(-dict="$root/tests/fuzz/scenario.dict") ;;
     payload) dict=(-dict="$root/tests/fuzz/payload.dict") ;;
-    *) echo "fuzz.sh: unknown target $t (scenario, layout, products, payload)" >&2; exit 2 ;;
+    qakline) dict=(-dict="$root/tests/fuzz/qak.dict") ;;
+    *) echo "fuzz.sh: unknown target $t (scenario, layout, products, payload, qakline)" >&2; exit 2 ;;
   esac
   existing=()
   for s in "${seeds[@]}"; do [[ -d $s ]] && existing+=("$s"); done

@@ -10,7 +10,7 @@ build=build-asan
 fuzz_seconds="${FUZZ_SECONDS:-60}"
 CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -DCARGOTWIN_SANITIZE=ON -DCARGOTWIN_FUZZ=ON > /dev/null
 cmake --build "$build" -j2 --target cargotwin test_sim test_robot test_hold test_scenarios test_render \
-  test_plugin_controller test_nan_controller fuzz_scenario fuzz_layout fuzz_products fuzz_payload
+  test_plugin_controller test_nan_controller test_wire wire_basicrobot_demo fuzz_scenario fuzz_layout fuzz_products fuzz_payload fuzz_qakline
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
 export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
@@ -18,12 +18,12 @@ export ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer
 # the unit tests (every Catch2 test) and a few scenarios of the catalog; not the batch test, whose
 # wall-clock limit per run the sanitizers' slowdown can exceed
 ctest --test-dir "$build" --output-on-failure -j2 \
-  -R '^(sim|robot|hold|render|scenarios)/|^catalog/(default-day|sonar-fault-while-carrying|mongodb-products|faults/motor-stall-carrying)$' \
+  -R '^(sim|robot|hold|render|scenarios|wire)/|^catalog/(default-day|sonar-fault-while-carrying|mongodb-products|faults/motor-stall-carrying)$' \
   -E 'batch: runs in parallel'
 # the fuzz targets, two at a time
 scripts/fuzz.sh "$build" "$fuzz_seconds" scenario layout &
 a=$!
-scripts/fuzz.sh "$build" "$fuzz_seconds" products payload &
+scripts/fuzz.sh "$build" "$fuzz_seconds" products payload qakline &
 b=$!
 status=0
 wait $a || status=1

@@ -23,5 +23,7 @@ command -v npm > /dev/null || $SUDO apt-get install -y --no-install-recommends n
 # the sanitizer build and the fuzz targets (scripts/sanitize.sh): clang, its runtimes (libFuzzer,
 # ASan, UBSan) and llvm-symbolizer for readable reports
 $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev llvm-14
+# the QAK wire's second, independent client (tests/wire/basicrobot_client.py): python3, standard library only
+$SUDO apt-get install -y --no-install-recommends python3
 # for the benchmarks only: MuJoCo, the peer engine of bench/twin_bench, and valgrind (callgrind) for bench/run.sh
 $SUDO apt-get install -y --no-install-recommends libmujoco-dev valgrind

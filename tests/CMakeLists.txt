@@ -4,13 +4,14 @@ add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
-foreach(folder sim robot hold render scenarios serve)
+foreach(folder sim robot hold render scenarios serve wire)
   file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
     target_link_libraries(test_${folder} PRIVATE cargotwin_catch_main cargotwin::${folder})
-    # the robot's physics tests drive it in the hold's world (hold depends on robot)
-    if(folder STREQUAL "robot")
+    # the robot's physics tests drive it in the hold's world (hold depends on robot); the wire's
+    # fake motion plans with the robot's planner
+    if(folder STREQUAL "robot" OR folder STREQUAL "wire")
       target_link_libraries(test_${folder} PRIVATE cargotwin::hold)
     endif()
     # the server's tests talk to it over loopback with cpp-httplib's client
@@ -45,6 +46,26 @@ target_include_directories(test_nan_controller PRIVATE ${PROJECT_SOURCE_DIR})
 set_target_properties(test_nan_controller PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 if(TARGET test_scenarios)
   add_dependencies(test_scenarios cargotwin test_plugin_controller test_nan_controller)
+endif()
+
+# the QAK wire from a second, independent client: a Python script (standard library only) talks to
+# a small TCP context serving basicrobot24's logic over a timed fake motion (not the physical robot)
+add_executable(wire_basicrobot_demo wire/basicrobot_demo.cpp)
+target_link_libraries(wire_basicrobot_demo PRIVATE cargotwin::wire cargotwin::robot)
+target_include_directories(wire_basicrobot_demo PRIVATE ${PROJECT_SOURCE_DIR})
+cargotwin_target_options(wire_basicrobot_demo)
+find_program(CARGOTWIN_PYTHON3 python3)
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME wire/python-client COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/wire/basicrobot_client.py
+                                            $<TARGET_FILE:wire_basicrobot_demo>)
+else()
+  # no python3: a skip on a developer's machine, a failure in CI (env CI set)
+  add_test(NAME wire/python-client COMMAND sh -c "echo 'wire/python-client: python3 not found (scripts/setup.sh installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(wire/python-client PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(wire/python-client PROPERTIES TIMEOUT 120)
+if(TARGET test_wire)
+  add_dependencies(test_wire wire_basicrobot_demo)
 endif()
 
 # libFuzzer targets (CARGOTWIN_FUZZ=ON, clang only)
