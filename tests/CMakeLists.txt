@@ -9,10 +9,13 @@ foreach(folder sim robot hold render scenarios serve wire)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
     target_link_libraries(test_${folder} PRIVATE cargotwin_catch_main cargotwin::${folder})
-    # the robot's physics tests drive it in the hold's world (hold depends on robot); the wire's
-    # fake motion plans with the robot's planner
-    if(folder STREQUAL "robot" OR folder STREQUAL "wire")
+    # the robot's physics tests drive it in the hold's world (hold depends on robot)
+    if(folder STREQUAL "robot")
       target_link_libraries(test_${folder} PRIVATE cargotwin::hold)
+    endif()
+    # the wire's fake motion plans with the robot's planner
+    if(folder STREQUAL "wire")
+      target_link_libraries(test_${folder} PRIVATE cargotwin::robot)
     endif()
     # the server's tests talk to it over loopback with cpp-httplib's client
     if(folder STREQUAL "serve")

@@ -91,7 +91,7 @@ void BasicRobot24::note(Output& out, std::uint64_t conn, NoteKind k, std::string
 void BasicRobot24::robotstate(Output& out, std::uint64_t conn, const std::string& to) {
   const RobotPose p = motion_.pose();
   reply(out, conn, k_robotpos, to, "robotstate",
-        c("robotstate", {c("pos", {n(p.cell.x), n(p.cell.y)}), a(std::string(to_string(p.dir)))}));
+        c("robotstate", {c("pos", {n(p.cell.x), n(p.cell.y)}), Term::variable(std::string(to_string(p.dir)))}));
 }
 
 void BasicRobot24::handle(const QakMsg& m, std::uint64_t conn, Output& out) {

@@ -10,6 +10,12 @@ Term Term::atom(std::string name) {
   t.text = std::move(name);
   return t;
 }
+Term Term::variable(std::string name) {
+  Term t;
+  t.kind = Kind::variable;
+  t.text = std::move(name);
+  return t;
+}
 Term Term::quoted(std::string text) {
   Term t;
   t.kind = Kind::quoted;

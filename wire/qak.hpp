@@ -42,8 +42,9 @@ struct Term {
   std::int64_t integer = 0;  // Kind::integer
   std::vector<Term> args;    // compound arguments / list elements
 
-  static Term atom(std::string name);
-  static Term quoted(std::string text);
+  static Term atom(std::string name);       // a lower-case word, printed as is
+  static Term variable(std::string name);   // an upper-case word (UP, RIGHT), printed as is
+  static Term quoted(std::string text);     // any text, printed between quotes
   static Term number(std::int64_t v);
   static Term compound(std::string functor, std::vector<Term> args);
 

@@ -50,6 +50,7 @@ struct Rig {
     std::vector<std::string> s;
     for (auto& r : out.replies) {
       s.push_back(print(r.msg));
+      CHECK(line(s.back()) == r.msg);  // what it writes reads back as the same message (RIGHT a variable)
       replies.push_back(r);
     }
     for (auto& n : out.notes) notes.push_back(n);

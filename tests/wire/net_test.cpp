@@ -315,6 +315,23 @@ TEST_CASE("hostile: 20 clients at once, each with its own conversation; nothing 
   CHECK(net.take_records().size() == 2 * clients * lines);
 }
 
+TEST_CASE("hostile: a client that never reads its replies is dropped once its unsent output passes the limit") {
+  Net net(NetLimits{.max_out_bytes = 1u << 20});
+  const int port = net.port(net.listen("127.0.0.1", 0, "basicrobot24"));
+  Client deaf(port);
+  deaf.write(std::string(k_engage) + "\n");
+  const auto in = collect(net, has(InboundKind::message));
+  REQUIRE(first(in, InboundKind::message));
+  const ConnId id = first(in, InboundKind::message)->conn;
+  const std::string reply = "msg(envmap,reply,robotpos,alien,envmap('" + std::string(1000, '1') + "'),1)";
+  int sent = 0;
+  while (sent < 100000 && net.send(id, reply)) ++sent;
+  CHECK(sent < 100000);  // the kernel's buffers plus 1 MiB, then the connection is dropped
+  const auto d = collect(net, has(InboundKind::dropped));
+  REQUIRE(first(d, InboundKind::dropped));
+  CHECK_THAT(first(d, InboundKind::dropped)->reason, Catch::Contains("which does not read"));
+}
+
 TEST_CASE("the outgoing connection: lines wait until the peer listens, and it reconnects after a drop") {
   // a free port, then nothing listening on it
   int port = 0;
