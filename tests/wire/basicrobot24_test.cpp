@@ -81,7 +81,7 @@ TEST_CASE("the captured conversation: engage, moverobot(1,2), moverobotdone(ok) 
   CHECK(r.replies.back().conn == 7);
 }
 
-TEST_CASE("owner rules: the SENDER of engage owns the robot; others are refused; the console passes every check") {
+TEST_CASE("owner rules: the SENDER of engage owns the robot, others are refused, the console passes every check") {
   Rig r;
   // before any engage nobody but the console may move it
   CHECK(r.send("msg(moverobot,request,bob,basicrobot,moverobot(1,0),1)") == V{"msg(moverobotfailed,reply,robotpos,bob,moverobotfailed(none,youarenotowner),1)"});
@@ -200,7 +200,7 @@ TEST_CASE("step: stepdone(TIME), stepfailed(DURATION,obst) at a wall") {
   CHECK(r.send("msg(step,request,alien,basicrobot,step(fast),5)") == V{"msg(stepfailed,reply,basicrobot,alien,stepfailed(0,badrequest),4)"});
 }
 
-TEST_CASE("getrobotstate and getenvmap answer anyone; setrobotstate and setdirection") {
+TEST_CASE("getrobotstate and getenvmap answer anyone, setrobotstate and setdirection") {
   Rig r;
   CHECK(r.send("msg(getrobotstate,request,x,basicrobot,getrobotstate(0),1)") == V{"msg(robotstate,reply,robotpos,x,robotstate(pos(0,0),DOWN),1)"});
   CHECK(r.send("msg(getenvmap,request,x,basicrobot,getenvmap(0),1)") == V{"msg(envmap,reply,robotpos,x,envmap('r11111@111X11@111111@111111@111111'),2)"});

@@ -157,7 +157,7 @@ TEST_CASE("listening on a port in use is an error that names the port and what t
   CHECK_THROWS_AS(net.connect("no.such.host.invalid", 8020, "x"), NetError);
 }
 
-TEST_CASE("hostile: a line that does not parse is a wire_error with the reason; the connection goes on") {
+TEST_CASE("hostile: a line that does not parse is a wire_error with the reason, the connection goes on") {
   Net net;
   const int port = net.port(net.listen("127.0.0.1", 0, "basicrobot24"));
   Client c(port);
@@ -196,7 +196,7 @@ TEST_CASE("hostile: a message to an unknown receiver is routed to the unknown-re
   CHECK(reason == "no actor robot in context ctxbasicrobot (it has basicrobot); the request moverobot from alien is dropped");
 }
 
-TEST_CASE("hostile: 1 MiB without a newline drops that connection with a wire_error; others are served") {
+TEST_CASE("hostile: 1 MiB without a newline drops that connection with a wire_error, others are served") {
   Net net;
   const int port = net.port(net.listen("127.0.0.1", 0, "basicrobot24"));
   Client other(port);
@@ -259,7 +259,7 @@ TEST_CASE("hostile: a client that vanishes mid-line loses only that line") {
   CHECK(net.open_connections() == 0);
 }
 
-TEST_CASE("hostile: reconnects get fresh connection ids; replies go to the connection that asked") {
+TEST_CASE("hostile: reconnects get fresh connection ids, replies go to the connection that asked") {
   Net net;
   const int port = net.port(net.listen("127.0.0.1", 0, "basicrobot24"));
   ConnId first_id = 0;
@@ -282,7 +282,7 @@ TEST_CASE("hostile: reconnects get fresh connection ids; replies go to the conne
   CHECK(again.read_line() == "msg(engagedone,reply,engager,alien,engagedone(alien),2)");
 }
 
-TEST_CASE("hostile: 20 clients at once, each with its own conversation; nothing lost, nothing crossed") {
+TEST_CASE("hostile: 20 clients at once, each with its own conversation, nothing lost, nothing crossed") {
   Net net;
   const int port = net.port(net.listen("127.0.0.1", 0, "basicrobot24"));
   constexpr int clients = 20, lines = 40;

@@ -70,7 +70,7 @@ TEST_CASE("the lines captured from course clients and basicrobot24 parse and pri
   CHECK(cp.content.args[0].text == "{\"productId\":0,\"name\":\"p23\",\"weight\":230}");
 }
 
-TEST_CASE("a reader accepts \\r\\n, blanks, lists, nested terms, quoted atoms with escapes, negative numbers") {
+TEST_CASE("a reader accepts CR LF, blanks, lists, nested terms, quoted atoms with escapes, negative numbers") {
   CHECK(print(ok("msg(engage,request,alien,basicrobot,engage(alien,330),1)\r")) == "msg(engage,request,alien,basicrobot,engage(alien,330),1)");
   CHECK(print(ok("  msg( moverobot , request , a , basicrobot , moverobot( 4 , 3 ) , 5 )  ")) ==
         "msg(moverobot,request,a,basicrobot,moverobot(4,3),5)");
