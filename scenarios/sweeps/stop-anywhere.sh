@@ -2,6 +2,8 @@
 # The stop-anywhere sweep (docs/FAULTS.md §2, "Halting, measured"): 1000 variants, 500 of an
 # out-of-range sonar and 500 of a silent one, each with its own payload (1-500 kg), fault start
 # (from the request at 0.5 s to the robot's return HOME) and fault duration (3.5-20 s).
+# The silent base has seed 501, so its variants (seeds 501-1000) draw other values than the
+# out-of-range ones (seeds 1-500).
 # Usage: scenarios/sweeps/stop-anywhere.sh [CARGOTWIN] [OUT_DIR] [RUNS_PER_KIND] [-jN]
 # The base scenarios are in this folder, outside scenarios/catalog (the catalog's CTest glob).
 set -e
