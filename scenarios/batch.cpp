@@ -42,14 +42,9 @@ std::vector<std::string> expand_paths(const std::vector<std::string>& paths) {
 
 namespace {
 
-struct Job {
-  std::size_t index = 0;  // position in the whole (unsharded) file list
-  std::string file, name, dir;
+struct Job : BatchRunResult {
   pid_t pid = -1;
   std::chrono::steady_clock::time_point start;
-  double wall_s = 0;
-  int exit_code = -1;
-  std::string problem;  // crash / timeout
   bool done = false;
 };
 
@@ -73,6 +68,63 @@ std::string suites_of(const std::string& xml) {
 }
 
 }  // namespace
+
+std::size_t write_batch_summary(const BatchOptions& opt, const std::vector<BatchRunResult>& runs, double wall, bool interrupted,
+                                std::size_t files_total) {
+  std::size_t failed = 0;
+  for (const auto& j : runs) failed += j.exit_code != 0 ? 1 : 0;
+  // summary and merged junit
+  nlohmann::ordered_json sum;
+  sum["total"] = runs.size();
+  sum["passed"] = runs.size() - failed;
+  sum["failed"] = failed;
+  sum["jobs"] = opt.jobs;
+  if (interrupted) sum["interrupted"] = true;
+  if (opt.shard_n > 0) sum["shard"] = {{"k", opt.shard_k}, {"n", opt.shard_n}, {"files", files_total}};
+  sum["wall_time_s"] = std::round(wall * 1000) / 1000;
+  sum["runs"] = nlohmann::ordered_json::array();
+  std::string suites;
+  for (const auto& j : runs) {
+    nlohmann::ordered_json r;
+    r["index"] = j.index;
+    r["name"] = j.name;
+    r["file"] = j.file;
+    r["passed"] = j.exit_code == 0;
+    r["exit_code"] = j.exit_code;
+    r["wall_time_s"] = std::round(j.wall_s * 1000) / 1000;
+    if (!j.problem.empty()) r["problem"] = j.problem;
+    const auto rep = fs::path(j.dir) / "report.json";
+    const auto ju = fs::path(j.dir) / "junit.xml";
+    if (j.problem.empty() && fs::exists(rep)) {
+      try {
+        const auto report = nlohmann::json::parse(read_file(rep.string()));
+        r["sim_time_s"] = report.value("sim_time_s", 0.0);
+        r["end_reason"] = report.value("end_reason", "");
+        r["state_hash"] = report.value("state_hash", "");
+        int bad = 0;
+        for (const auto& e : report["expectations"]) bad += e.value("passed", false) ? 0 : 1;
+        r["failed_expectations"] = bad;
+        r["invariant_violations"] = report["invariant_violations"].size();
+      } catch (const std::exception& e) {
+        r["problem"] = std::string("unreadable report: ") + e.what();
+      }
+    }
+    sum["runs"].push_back(r);
+    if (j.problem.empty() && fs::exists(ju)) {
+      suites += suites_of(read_file(ju.string()));
+    } else {
+      const std::string why = j.problem.empty() ? "no junit.xml (exit " + std::to_string(j.exit_code) + ")" : j.problem;
+      suites += "  <testsuite name=\"" + xml_escape(j.name) + "\" tests=\"1\" failures=\"1\" errors=\"0\">\n    <testcase classname=\"" +
+                xml_escape(j.name) + "\" name=\"run\" time=\"" + std::to_string(j.wall_s) + "\"><failure message=\"" + xml_escape(why) +
+                "\"/></testcase>\n  </testsuite>\n";
+    }
+  }
+  const std::string junit = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n" + suites + "</testsuites>\n";
+  write_file_atomic((fs::path(opt.out_dir) / "junit.xml").string(), junit);
+  if (!opt.junit.empty()) write_file_atomic(opt.junit, junit);
+  write_file_atomic((fs::path(opt.out_dir) / "summary.json").string(), sum.dump(2) + "\n");
+  return failed;
+}
 
 int run_batch(const BatchOptions& opt) {
   const auto files = expand_paths(opt.paths);
@@ -220,57 +272,8 @@ int run_batch(const BatchOptions& opt) {
   pthread_sigmask(SIG_SETMASK, &old_mask, nullptr);
   if (tty) std::fprintf(stderr, "\n");
 
-  // summary and merged junit
-  nlohmann::ordered_json sum;
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  sum["total"] = jobs.size();
-  sum["passed"] = jobs.size() - failed;
-  sum["failed"] = failed;
-  sum["jobs"] = opt.jobs;
-  if (interrupted) sum["interrupted"] = true;
-  if (opt.shard_n > 0) sum["shard"] = {{"k", opt.shard_k}, {"n", opt.shard_n}, {"files", files_total}};
-  sum["wall_time_s"] = std::round(wall * 1000) / 1000;
-  sum["runs"] = nlohmann::ordered_json::array();
-  std::string suites;
-  for (const auto& j : jobs) {
-    nlohmann::ordered_json r;
-    r["index"] = j.index;
-    r["name"] = j.name;
-    r["file"] = j.file;
-    r["passed"] = j.exit_code == 0;
-    r["exit_code"] = j.exit_code;
-    r["wall_time_s"] = std::round(j.wall_s * 1000) / 1000;
-    if (!j.problem.empty()) r["problem"] = j.problem;
-    const auto rep = fs::path(j.dir) / "report.json";
-    const auto ju = fs::path(j.dir) / "junit.xml";
-    if (j.problem.empty() && fs::exists(rep)) {
-      try {
-        const auto report = nlohmann::json::parse(read_file(rep.string()));
-        r["sim_time_s"] = report.value("sim_time_s", 0.0);
-        r["end_reason"] = report.value("end_reason", "");
-        r["state_hash"] = report.value("state_hash", "");
-        int bad = 0;
-        for (const auto& e : report["expectations"]) bad += e.value("passed", false) ? 0 : 1;
-        r["failed_expectations"] = bad;
-        r["invariant_violations"] = report["invariant_violations"].size();
-      } catch (const std::exception& e) {
-        r["problem"] = std::string("unreadable report: ") + e.what();
-      }
-    }
-    sum["runs"].push_back(r);
-    if (j.problem.empty() && fs::exists(ju)) {
-      suites += suites_of(read_file(ju.string()));
-    } else {
-      const std::string why = j.problem.empty() ? "no junit.xml (exit " + std::to_string(j.exit_code) + ")" : j.problem;
-      suites += "  <testsuite name=\"" + xml_escape(j.name) + "\" tests=\"1\" failures=\"1\" errors=\"0\">\n    <testcase classname=\"" +
-                xml_escape(j.name) + "\" name=\"run\" time=\"" + std::to_string(j.wall_s) + "\"><failure message=\"" + xml_escape(why) +
-                "\"/></testcase>\n  </testsuite>\n";
-    }
-  }
-  const std::string junit = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n" + suites + "</testsuites>\n";
-  write_file_atomic((fs::path(opt.out_dir) / "junit.xml").string(), junit);
-  if (!opt.junit.empty()) write_file_atomic(opt.junit, junit);
-  write_file_atomic((fs::path(opt.out_dir) / "summary.json").string(), sum.dump(2) + "\n");
+  write_batch_summary(opt, std::vector<BatchRunResult>(jobs.begin(), jobs.end()), wall, interrupted, files_total);
   const std::string shard = opt.shard_n > 0 ? " (shard " + std::to_string(opt.shard_k) + "/" + std::to_string(opt.shard_n) + " of " +
                                                   std::to_string(files_total) + " files)"
                                             : "";

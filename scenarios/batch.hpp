@@ -19,6 +19,7 @@
 // single-machine batch's except for wall times and "jobs" (the sum of the shards'), plus a "merged"
 // record of where each part came from. It refuses (exit 2) a missing or repeated shard, shards of
 // different N or file lists, or a run index seen twice; exit 1 when a merged run failed, else 0.
+#include <cstddef>
 #include <string>
 #include <utility>
 #include <vector>
@@ -44,6 +45,19 @@ struct MergeOptions {
   std::string out_dir = "out/merged";
   std::string junit;               // extra copy of the merged junit.xml
 };
+
+// one finished run of a batch, as its summary.json lists it (also the forked variants of a sweep)
+struct BatchRunResult {
+  std::size_t index = 0;  // position in the whole (unsharded) file list
+  std::string file, name, dir;
+  double wall_s = 0;
+  int exit_code = -1;     // -1: never ran
+  std::string problem;    // crash / timeout / not run
+};
+// DIR/summary.json and the merged DIR/junit.xml (and opt.junit) of finished runs, each run's
+// figures read from its report.json; returns how many failed
+std::size_t write_batch_summary(const BatchOptions& opt, const std::vector<BatchRunResult>& runs, double wall_s, bool interrupted,
+                                std::size_t files_total);
 
 // files and folders -> the scenario files, sorted; a folder means every *.json under it
 std::vector<std::string> expand_paths(const std::vector<std::string>& paths);

@@ -235,6 +235,10 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   sweep->add_option("-j,--jobs", jobs, "parallel runs (default: the number of cores)");
   sweep->add_option("--out", out, "output folder (default out/sweep/<scenario name>/)");
   sweep->add_option("--timeout", timeout, "wall-clock limit per run, s (default 600)");
+  bool sweep_fork = false, sweep_no_fork = false, same_seed = false;
+  sweep->add_flag("--fork", sweep_fork, "run the base once and fork each variant off it where their pasts part (default when every variant can)");
+  sweep->add_flag("--no-fork", sweep_no_fork, "run every variant from scratch")->excludes("--fork");
+  sweep->add_flag("--same-seed", same_seed, "every variant keeps the base seed (the values are still drawn with seed base + i)");
   std::vector<std::string> merge_dirs;
   auto* merge = app.add_subcommand("merge", "join batch shard outputs (summary.json, junit.xml) into one");
   merge->add_option("dirs", merge_dirs, "the shards' --out folders")->required();
@@ -294,6 +298,8 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
       so.out_dir = out;
       so.timeout_s = timeout;
       so.self = "/proc/self/exe";
+      so.fork = sweep_fork ? SweepOptions::Fork::on : sweep_no_fork ? SweepOptions::Fork::off : SweepOptions::Fork::automatic;
+      so.same_seed = same_seed;
       return run_sweep(so);
     }
     if (merge->parsed()) {

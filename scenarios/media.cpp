@@ -497,6 +497,17 @@ Media::Media(MediaOptions o) {
 
 Media::~Media() = default;
 
+void Media::rebase(const std::string& out_dir, const std::string& scenario_name) {
+  Impl& m = *impl_;
+  if (m.o.video || m.o.snapshots) throw std::logic_error("Media::rebase: video and snapshots are written while the run goes");
+  m.o.out_dir = out_dir;
+  std::error_code ec;
+  fs::create_directories(m.o.out_dir, ec);
+  fs::remove_all(m.path("evidence"), ec);
+  for (auto& k : m.kept) k.scene.hud.scenario = scenario_name;
+  if (m.last_scene) m.last_scene->hud.scenario = scenario_name;
+}
+
 void Media::hook(RunOptions& opt) {
   Impl& m = *impl_;
   std::error_code ec;

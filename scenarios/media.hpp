@@ -65,6 +65,11 @@ class Media {
   // sets opt.frame_hz and the frame hooks (hooks already set are still called, first); opens the
   // video; clears earlier snapshots/ and evidence/ in out_dir
   void hook(RunOptions& opt);
+  // a forked run (scenarios/fork.hpp) goes on as another scenario's: its outputs go into out_dir
+  // (whose evidence/ is removed, as hook() does), and the frames kept so far carry that scenario's
+  // name in their HUD, as a run of it from t = 0 would have drawn them. Video and snapshots, which
+  // are written while the run goes, cannot be rebased: std::logic_error.
+  void rebase(const std::string& out_dir, const std::string& scenario_name);
   // writes what was asked for; returns paths of what it wrote (relative to out_dir), for the report
   std::vector<std::string> finish(const ScenarioDef& sc, const RunResult& r);
   // what could not be made and why (ffmpeg missing, no OpenGL, a file not written), for stderr

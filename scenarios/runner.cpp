@@ -17,6 +17,7 @@
 
 #include "hold/cargo_controller.hpp"
 #include "hold/hold_world.hpp"
+#include "scenarios/fork.hpp"
 #include "sim/term.hpp"
 
 namespace cargotwin::scenarios {
@@ -140,6 +141,7 @@ struct Run::Impl {
   std::vector<std::string> full_slots;
 
   std::string end_reason = "duration";
+  double last_tick_t = -1;  // the latest controller tick whose timeline was looked at (rebase)
   std::uint64_t step = 0;
   bool done = false;
   bool finished = false;
@@ -482,6 +484,7 @@ struct Run::Impl {
           ++i;
         }
       }
+      last_tick_t = t;
       // message triggers: count new log entries
       const auto& log = bus.log();
       for (; log_seen < log.size(); ++log_seen) {
@@ -597,6 +600,40 @@ struct Run::Impl {
     return true;
   }
 
+  void rebase(const ScenarioDef& v) {
+    if (finished) throw std::logic_error("Run::rebase after finish()");
+    if (const std::string d = start_difference(sc, v); !d.empty()) throw std::invalid_argument(d);
+    if (v.seed != res.seed) throw std::invalid_argument("the variant's seed " + std::to_string(v.seed) + " is not this run's " + std::to_string(res.seed));
+    const auto differ = differing_actions(sc, v);
+    const auto& log = bus.log();
+    // the variant's differing actions, counted on the shared log as the loop would have counted them
+    std::vector<Pending> fresh;
+    for (const std::size_t i : differ) {
+      if (pend[i].fired)
+        throw std::invalid_argument("timeline action " + std::to_string(i) + " differs and has fired already (at or before t=" +
+                                    std::to_string(last_tick_t) + ")");
+      const ActionDef& a = v.timeline[i];
+      Pending p;
+      if (a.by_message())
+        for (std::size_t k = 0; k < log_seen; ++k)
+          if (p.due < 0 && a.on == log[k].id && ++p.seen == a.nth) p.due = log[k].t + a.delay_s;
+      const double due = a.at_s ? *a.at_s : p.due;
+      if (due >= 0 && due <= last_tick_t + 1e-9)
+        throw std::invalid_argument("the variant's timeline action " + std::to_string(i) + " would have fired at t=" + std::to_string(due) +
+                                    ", before this run's t=" + std::to_string(last_tick_t));
+      fresh.push_back(p);
+    }
+    for (std::size_t i = 0; i < sc.timeline.size(); ++i)
+      if (pend[i].a != &sc.timeline[i]) throw std::logic_error("Run::rebase: the timeline's pending list is out of order");
+    sc = v;  // cfg refers to sc.config: the same member, equal values
+    for (std::size_t i = 0; i < sc.timeline.size(); ++i) pend[i].a = &sc.timeline[i];
+    for (std::size_t k = 0; k < differ.size(); ++k) {
+      fresh[k].a = &sc.timeline[differ[k]];
+      pend[differ[k]] = fresh[k];
+    }
+    wall0 = std::chrono::steady_clock::now();
+  }
+
   // the record, the expectations and the hash of the state where the run stands
   RunResult finish() {
     RunRecord& rec = res.record;
@@ -690,6 +727,7 @@ void Run::inject(ActionDef a) {
   impl_->live.push_back(std::move(a));
   impl_->pend.push_back({&impl_->live.back()});
 }
+void Run::rebase(const ScenarioDef& variant) { impl_->rebase(variant); }
 sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }
 const ScenarioDef& Run::scenario() const { return impl_->sc; }
 const sim::Bus& Run::bus() const { return impl_->bus; }

@@ -97,6 +97,14 @@ class Run {
   // scenario's own actions (its trigger is replaced by "now"); validate it with parse_action()
   void inject(ActionDef a);
 
+  // the rest of this run is a run of `variant` (a forked process's sweep variant, scenarios/fork.hpp):
+  // its document (name, file, source text, description), its expectations and its timeline actions
+  // that differ from this run's take their place, and the wall clock (wall_time_s, wall_limit_s)
+  // starts again. Exact only while the past is shared, so it refuses (std::invalid_argument, saying
+  // why) a variant that differs from t = 0 (scenarios::start_difference), a differing action that
+  // has fired here, or one whose variant would have fired by the last controller tick already.
+  void rebase(const ScenarioDef& variant);
+
   sim::SceneView scene() const;  // for renderers, with the HUD
   const ScenarioDef& scenario() const;
   const sim::Bus& bus() const;

@@ -11,6 +11,7 @@
 
 #include "hold/layout.hpp"
 #include "scenarios/batch.hpp"
+#include "scenarios/fork.hpp"
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
 
@@ -164,14 +165,15 @@ int run_sweep(const SweepOptions& opt) {
   for (int i = 0; i < opt.runs; ++i) {
     Variant v;
     v.index = static_cast<std::size_t>(i);
-    v.seed = base + static_cast<std::uint64_t>(i);
+    const std::uint64_t draw = base + static_cast<std::uint64_t>(i);
+    v.seed = opt.same_seed ? base : draw;
     char num[32];
     std::snprintf(num, sizeof num, "%0*d", width, i);
     v.name = sc.name + "-" + num;
-    v.values = sweep_values(doc, opt.vary, v.seed);
+    v.values = sweep_values(doc, opt.vary, draw);
     json d = doc;
     std::string said = "sweep variant " + std::to_string(i) + " of " + std::to_string(opt.runs) + " of " + opt.scenario + ": seed " +
-                       std::to_string(v.seed);
+                       std::to_string(v.seed) + (opt.same_seed ? " (values drawn with seed " + std::to_string(draw) + ")" : "");
     for (std::size_t k = 0; k < opt.vary.size(); ++k) {
       for (const auto& p : opt.vary[k].paths) d[json::json_pointer(p)] = v.values[k];
       said += "; " + opt.vary[k].path + "=" + text_of(v.values[k]);
@@ -190,7 +192,21 @@ int run_sweep(const SweepOptions& opt) {
     vars.push_back(std::move(v));
   }
 
-  // run them as a batch
+  // the base: the scenario as the variants have it (absolute paths, the base seed)
+  json base_doc = doc;
+  base_doc["seed"] = base;
+  const std::string base_file = (fs::path(out) / "base.json").string();
+  write_file_atomic(base_file, base_doc.dump(2) + "\n");
+  const ScenarioDef base_sc = load_scenario_file(base_file);
+  std::vector<std::string> why_not(vars.size());
+  bool all_fork = true;
+  for (std::size_t i = 0; i < vars.size(); ++i) {
+    why_not[i] = fork_refusal(base_sc, load_scenario_file(vars[i].file));
+    all_fork = all_fork && why_not[i].empty();
+  }
+  const bool forking = opt.fork == SweepOptions::Fork::on || (opt.fork == SweepOptions::Fork::automatic && all_fork);
+
+  // run them: as a batch, or forked off the base
   BatchOptions bo;
   for (const auto& v : vars) bo.paths.push_back(v.file);
   bo.out_dir = out;
@@ -198,8 +214,32 @@ int run_sweep(const SweepOptions& opt) {
   bo.timeout_s = opt.timeout_s;
   bo.self = opt.self;
   bo.progress = true;
-  const int rc = run_batch(bo);
-  if (rc == 2) return 2;
+  std::vector<ForkOutcome> outcomes(vars.size());
+  double base_wall = 0;
+  if (forking) {
+    ForkSweepOptions fo;
+    fo.out_dir = out;
+    fo.jobs = bo.jobs;
+    fo.timeout_s = opt.timeout_s;
+    fo.self = opt.self;
+    std::vector<ForkVariant> fv;
+    for (const auto& v : vars) fv.push_back({v.index, v.file, v.name, (fs::path(out) / v.name).string()});
+    fs::create_directories(out);
+    fs::remove(fs::path(out) / "summary.json");
+    const auto fr = run_fork_sweep(base_sc, fv, fo);
+    outcomes = fr.outcomes;
+    base_wall = fr.base_wall_s;
+    const std::size_t bad = write_batch_summary(bo, fr.runs, fr.wall_s, fr.interrupted, fr.runs.size());
+    std::size_t forked = 0;
+    for (const auto& o : outcomes) forked += o.forked ? 1 : 0;
+    std::printf("sweep: %zu runs (%zu forked off the base), %zu passed, %zu failed in %.1f s (-j%d); %s/summary.json\n", fr.runs.size(),
+                forked, fr.runs.size() - bad, bad, fr.wall_s, bo.jobs, out.c_str());
+  } else {
+    for (std::size_t i = 0; i < vars.size(); ++i)
+      outcomes[i].why_not = opt.fork == SweepOptions::Fork::off ? "--no-fork" : why_not[i].empty() ? "another variant cannot fork (see its why_not)" : why_not[i];
+    const int rc = run_batch(bo);
+    if (rc == 2) return 2;
+  }
   const auto summary = nlohmann::json::parse(slurp((fs::path(out) / "summary.json").string()));
 
   // each variant's result, from the batch summary and its report
@@ -237,6 +277,8 @@ int run_sweep(const SweepOptions& opt) {
       }
     }
     if (!why.empty()) o["why"] = why;
+    if (outcomes[i].forked) o["fork"] = {{"t", std::round(outcomes[i].fork_t * 1e6) / 1e6}};
+    else o["fork"] = {{"why_not", outcomes[i].why_not}};
     if (o["passed"].get<bool>()) ++passed;
     all.push_back(o);
   }
@@ -269,6 +311,12 @@ int run_sweep(const SweepOptions& opt) {
   sj["failed"] = vars.size() - passed;
   sj["pass_rate"] = std::round(1e4 * static_cast<double>(passed) / static_cast<double>(vars.size())) / 1e4;
   sj["jobs"] = bo.jobs;
+  {
+    std::size_t forked = 0;
+    for (const auto& o : outcomes) forked += o.forked ? 1 : 0;
+    sj["fork"] = {{"mode", forking ? "fork" : "scratch"}, {"forked", forked}, {"from_scratch", vars.size() - forked}};
+    if (forking) sj["fork"]["base"] = {{"file", base_file}, {"wall_time_s", std::round(base_wall * 1000) / 1000}};
+  }
   sj["wall_time_s"] = wall;
   sj["worst"] = worst;
   sj["variants"] = all;

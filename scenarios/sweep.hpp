@@ -14,7 +14,14 @@
 //                                        the failed ones first (in index order), then the passed ones
 //                                        longest in simulated time first
 //          stdout: the same as a table, with the command that reproduces each worst case.
-// rules  : variant i (0-based) has seed base + i. For it a std::mt19937_64 is seeded with that seed,
+// fork   : with --fork (the default when every variant can fork) the base (DIR/base.json, outputs in
+//          DIR/base/) runs once and each variant is forked off it just before its first differing
+//          timeline action takes effect (scenarios/fork.hpp); its outputs are those of
+//          `cargotwin run` of its variant file but for wall times. sweep.json says per variant
+//          "fork": {"t": the simulated time it was forked at} or {"why_not": why it ran from scratch}.
+//          Variants can fork only when they share the seed: --same-seed.
+// rules  : variant i (0-based) has seed base + i (--same-seed: the base seed; the values are drawn
+//          with base + i all the same). For it a std::mt19937_64 is seeded with that seed,
 //          and each --vary, in the order given, draws u = (next() >> 11) * 2^-53 in [0, 1):
 //          value = LO + u * (HI - LO), rounded to 4 decimals; when the scenario's value at PATH is
 //          an integer and LO and HI are integers, value = LO + floor(u * (HI - LO + 1)) instead.
@@ -55,6 +62,13 @@ struct SweepOptions {
   double timeout_s = 600;
   std::string self;            // the cargotwin executable
   int worst = 10;              // how many worst cases to list
+  // fork (scenarios/fork.hpp): the base runs once and each variant is forked off it where their
+  // pasts part. automatic: when every variant can fork, else all from scratch; on: the ones that
+  // can fork do, the others run from scratch; off: all from scratch (as before forks existed)
+  enum class Fork { automatic, on, off } fork = Fork::automatic;
+  // every variant keeps the base seed (the values are still drawn with seed base + i): a seed
+  // acts from t = 0, so variants of different seeds cannot share a past
+  bool same_seed = false;
 };
 
 // the value variant `seed` gets for each vary (in order), as written into its document: exposed for tests
