@@ -5,7 +5,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(Threads REQUIRED)
 
 # the page's files become string literals of page_files.cpp: only these are ever served
-set(page_specs "index.html|/|text/html" "app.js|/app.js|text/javascript" "style.css|/style.css|text/css")
+set(page_specs "index.html|/|text/html" "app.js|/app.js|text/javascript" "style.css|/style.css|text/css"
+    "whatif.js|/whatif.js|text/javascript")
 set(CARGOTWIN_PAGE_ENTRIES "")
 foreach(spec ${page_specs})
   string(REPLACE "|" ";" parts "${spec}")

@@ -19,8 +19,8 @@ const std::vector<Route>& routes() {
   static const std::vector<Route> r = [] {
     std::vector<Route> v;
     for (const auto& f : page_files()) v.push_back({f.path, "GET"});
-    for (const char* p : {"/api/state", "/api/events", "/api/camera.jpg"}) v.push_back({p, "GET"});
-    for (const char* p : {"/api/speed", "/api/action", "/api/reset"}) v.push_back({p, "POST"});
+    for (const char* p : {"/api/state", "/api/events", "/api/camera.jpg", "/api/whatif"}) v.push_back({p, "GET"});
+    for (const char* p : {"/api/speed", "/api/action", "/api/reset", "/api/whatif"}) v.push_back({p, "POST"});
     return v;
   }();
   return r;
@@ -87,6 +87,43 @@ std::pair<std::string, std::string> split_allowed(const std::string& problem) {
 
 }  // namespace
 
+// POST /api/whatif: {"action": {...}, "n": N, "delay": [LO, HI], "horizon_s": H} (serve/whatif.hpp)
+std::variant<Control, Response> parse_whatif(const json& j, const scenarios::ScenarioDef& sc) {
+  const char* allowed = "{\"action\": {\"do\": ..., parameters}, \"n\": 1..8, \"delay\": [LO, HI] (s, 0 <= LO <= HI <= 600), \"horizon_s\": H (s, > HI, <= 600)}";
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (it.key() != "action" && it.key() != "n" && it.key() != "delay" && it.key() != "horizon_s")
+      return error(400, "unknown key \"" + excerpt(it.key()) + "\"", allowed, "/" + excerpt(it.key()));
+  if (!j.contains("action") || !j["action"].is_object()) return error(400, "\"action\" must be an object", allowed, "/action");
+  WhatIf w;
+  const json& n = j.value("n", json(4));
+  if (!n.is_number_integer() || n.get<std::int64_t>() < 1 || n.get<std::int64_t>() > max_whatifs)
+    return error(400, "\"n\" must be an integer 1.." + std::to_string(max_whatifs) + ", got " + excerpt(n.dump()), allowed, "/n");
+  w.n = n.get<int>();
+  const json& d = j.value("delay", json::array({0, 0}));
+  if (!d.is_array() || d.size() != 2 || !d[0].is_number() || !d[1].is_number() || !std::isfinite(d[0].get<double>()) ||
+      !std::isfinite(d[1].get<double>()) || d[0].get<double>() < 0 || d[0].get<double>() > d[1].get<double>() || d[1].get<double>() > max_whatif_horizon_s)
+    return error(400, "\"delay\" must be [LO, HI] with 0 <= LO <= HI <= 600, got " + excerpt(d.dump()), allowed, "/delay");
+  w.delay_lo = d[0].get<double>();
+  w.delay_hi = d[1].get<double>();
+  const json& h = j.value("horizon_s", json(60));
+  if (!h.is_number() || !std::isfinite(h.get<double>()) || h.get<double>() <= w.delay_hi || h.get<double>() > max_whatif_horizon_s)
+    return error(400, "\"horizon_s\" must be a number > the delay's HI and <= 600, got " + excerpt(h.dump()), allowed, "/horizon_s");
+  w.horizon_s = h.get<double>();
+  json a = j["action"];
+  for (const char* k : {"at", "on", "nth", "delay"})
+    if (a.contains(k))
+      return error(400, std::string("\"") + k + "\" is a timeline trigger; a what-if's action fires after its delay", allowed,
+                   std::string("/action/") + k);
+  a["at"] = 0;
+  try {
+    w.action = scenarios::parse_action(a, sc, "<request>", "/action");
+  } catch (const hold::InputError& e) {
+    const auto [what, allow] = split_allowed(e.problem);
+    return error(400, what, allow.empty() ? "see SCENARIO-FORMAT.md, \"Timeline actions\"" : allow, e.pointer.empty() ? "/action" : e.pointer);
+  }
+  return Control{std::move(w)};
+}
+
 Response error(int status, const std::string& what, const std::string& allowed, const std::string& where) {
   json j{{"error", what}, {"allowed", allowed}};
   if (!where.empty()) j["where"] = where;
@@ -134,6 +171,7 @@ std::variant<Control, Response> parse_control(const std::string& path, const std
       return error(400, what, allowed.empty() ? "see SCENARIO-FORMAT.md, \"Timeline actions\"" : allowed, e.pointer.empty() ? "/" : e.pointer);
     }
   }
+  if (path == "/api/whatif") return parse_whatif(j, sc);
   return error(404, "no control at " + excerpt(path), list_routes());
 }
 
@@ -172,6 +210,11 @@ Response handle(const Request& req, TwinPort& twin) {
       r.body = f.text;
       return r;
     }
+  if (req.path == "/api/whatif") {
+    Response r;
+    r.body = twin.whatif_json();
+    return r;
+  }
   if (req.path == "/api/state") {
     Response r;
     r.body = twin.state_json();

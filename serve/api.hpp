@@ -11,6 +11,8 @@
 //   POST /api/speed   {"speed": 0 | 1 | 5 | 20}       0 = paused
 //   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (SCENARIO-FORMAT.md)
 //   POST /api/reset   {} or no body                  back to the scenario's start
+//   POST /api/whatif  {"action": {"do": ..., parameters}, "n": 1..8, "delay": [LO, HI], "horizon_s": H}
+//                     fork n headless what-ifs from now (serve/whatif.hpp); GET /api/whatif: their verdicts
 // errors: JSON {"error": what is wrong, "allowed": what is allowed, "where": JSON pointer?} with
 // 400 (bad JSON or values), 404, 405, 413 (body over max_body_bytes), 415 (not application/json).
 // A request that fails validation changes nothing.
@@ -42,7 +44,17 @@ struct Inject {
   scenarios::ActionDef action;
 };
 struct Reset {};
-using Control = std::variant<SetSpeed, Inject, Reset>;
+// "fork N what-ifs from now" (serve/whatif.hpp): the action k of n fires delay_lo + k (hi - lo) / (n - 1)
+// s after the fork, in a headless copy of the run that goes on until horizon_s after it
+struct WhatIf {
+  scenarios::ActionDef action;
+  int n = 4;
+  double delay_lo = 0, delay_hi = 0;
+  double horizon_s = 60;
+};
+inline constexpr int max_whatifs = 8;            // n, per request
+inline constexpr double max_whatif_horizon_s = 600;
+using Control = std::variant<SetSpeed, Inject, Reset, WhatIf>;
 
 // the twin as the interface sees it (serve/live_twin.hpp; a fake in the tests)
 class TwinPort {
@@ -52,6 +64,7 @@ class TwinPort {
   virtual nlohmann::json post(Control c) = 0;                  // queues it; what to tell the page
   virtual std::string state_json() const = 0;
   virtual std::shared_ptr<const std::vector<std::uint8_t>> camera_jpeg() const = 0;  // nullptr: none yet
+  virtual std::string whatif_json() const { return "{\"whatifs\":[]}"; }            // GET /api/whatif
 };
 
 struct Request {
@@ -85,6 +98,9 @@ Response error(int status, const std::string& what, const std::string& allowed, 
 // on success the control, else the error response (nothing queued)
 std::variant<Control, Response> parse_control(const std::string& path, const std::string& content_type, const std::string& body,
                                               const scenarios::ScenarioDef& sc);
+
+// the body of POST /api/whatif, already a JSON object
+std::variant<Control, Response> parse_whatif(const nlohmann::json& j, const scenarios::ScenarioDef& sc);
 
 // the whole interface: route, validate, act on the twin
 Response handle(const Request& req, TwinPort& twin);

@@ -10,6 +10,7 @@
 #include "render/image.hpp"
 #include "render/renderer.hpp"
 #include "sim/term.hpp"
+#include "serve/whatif.hpp"
 
 namespace cargotwin::serve {
 
@@ -57,11 +58,14 @@ LiveTwin::LiveTwin(scenarios::ScenarioDef sc, LiveOptions opt) : sc_(std::move(s
   sc_.duration_s = std::max(sc_.duration_s, 1e6);
   sc_.expect.clear();
   speed_ = opt_.speed;
+  whatifs_ = std::make_unique<WhatIfs>("out/whatif/" + sc_.name);
   build_run();
   publish(true);
 }
 
 LiveTwin::~LiveTwin() { stop(); }
+
+std::string LiveTwin::whatif_json() const { return whatifs_->json(); }
 
 void LiveTwin::build_run() {
   scenarios::RunOptions ro;
@@ -92,6 +96,7 @@ json LiveTwin::post(Control c) {
   if (const auto* s = std::get_if<SetSpeed>(&c)) reply["speed"] = s->speed;
   if (const auto* a = std::get_if<Inject>(&c)) reply["do"] = scenarios::to_string(a->action.kind);
   if (std::holds_alternative<Reset>(c)) reply["reset"] = true;
+  if (const auto* w = std::get_if<WhatIf>(&c)) reply["whatifs"] = w->n;
   std::lock_guard<std::mutex> lk(in_mu_);
   if (inbox_.size() >= 256) return {{"accepted", false}, {"error", "too many controls waiting"}, {"allowed", "at most 256 at once"}};
   inbox_.push_back(std::move(c));
@@ -132,6 +137,8 @@ void LiveTwin::apply(Control& c) {
     speed_ = s->speed;
   } else if (auto* a = std::get_if<Inject>(&c)) {
     if (!run_->done()) run_->inject(std::move(a->action));
+  } else if (const auto* w = std::get_if<WhatIf>(&c)) {
+    if (const auto why = whatifs_->fork_from(*run_, *w); !why.empty()) warnings_.push_back("what-if not forked: " + why);
   } else {
     build_run();
     {
@@ -301,6 +308,7 @@ void LiveTwin::loop() {
       in.swap(inbox_);
     }
     if (!in.empty()) frame_due_ = true;
+    whatifs_->poll();
     for (auto& c : in) {
       try {
         apply(c);

@@ -63,6 +63,7 @@ class LiveTwin final : public TwinPort {
   std::optional<Event> next_event(std::uint64_t after, std::uint64_t generation, double timeout_s);
   bool stopping() const { return stop_.load(); }
   std::string renderer_info() const;
+  std::string whatif_json() const override;  // serve/whatif.hpp
 
  private:
   void loop();
@@ -107,6 +108,7 @@ class LiveTwin final : public TwinPort {
   std::deque<std::string> warnings_;
   std::deque<nlohmann::json> messages_;  // the last messages, for a page that joins late
   std::unique_ptr<class FrameMaker> frames_;
+  std::unique_ptr<class WhatIfs> whatifs_;  // forked off run_ by the sim thread (serve/whatif.hpp)
 };
 
 }  // namespace cargotwin::serve
