@@ -47,6 +47,8 @@ json_num() { grep -o "\"$1\": *[-0-9.e+]*" "$2" | sed -n '1,1p' | sed 's/.*: *//
 json_sum() { grep -o "\"$1\": *[-0-9.e+]*" "$2" | sed 's/.*: *//' | awk '{ s += $1 } END { print s + 0 }'; }
 
 LOAD_START=$(cut -d' ' -f1-3 /proc/loadavg)
+# the section bench/fork_bench.sh writes is kept as it is (it is measured by that script)
+FORK_SECTION=$(awk '/<!-- fork-bench:start -->/,/<!-- fork-bench:end -->/' "$OUT" 2>/dev/null || true)
 DATE=$(date -u '+%Y-%m-%d %H:%M UTC')
 
 # a timed run of the cargotwin command: appends "wall_s sim_s peak_kb cpu_s" to file $1 (cpu: user + system)
@@ -235,4 +237,5 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "| -j2 at least 1.8x faster than -j1 | $SPEEDUP x (median of the pairs; ratio of the medians $SPEEDUP_OF_MEDIANS x) | $(verdict "$SPEEDUP" 1.8 '>=') |"
   echo "| the default day headless under 1 s of wall time | wall $DAY_WALL s (CPU $DAY_CPU s) | $(verdict "$DAY_WALL" 1.0 '<') |"
 } >"$OUT"
+if [[ -n $FORK_SECTION ]]; then printf '\n%s\n' "$FORK_SECTION" >>"$OUT"; fi
 log "wrote $OUT (load average at the start $LOAD_START, at the end $LOAD_END)"

@@ -1,0 +1,149 @@
+#!/usr/bin/env bash
+# bench/fork_bench.sh: the figures of issue 19 (checkpoint and fork), measured on this machine in one
+# run and written into BENCH.md's section "Forked sweeps" (that section is replaced, or appended;
+# the rest of the file is left as it is; bench/run.sh keeps the section when it rewrites the file).
+#
+# The sweep: the default day with one more action, a motor fault of the left wheel (torque 20 % for
+# 5 s) whose start is varied over 130-190 s, the last third of the day; RUNS variants, one seed
+# (--same-seed), -jJOBS; once from scratch (--no-fork) and once forked (--fork), one after the other.
+# Figures: wall time of the whole sweep, CPU time, peak memory of the whole process tree (the sweep
+# and its children, sampled every 0.1 s: the sum of RSS, which counts a page shared copy-on-write
+# by the base and its children once per process, and the sum of PSS, which shares it out), the
+# verdicts of both (they must be identical), and the events.jsonl of every variant compared.
+#
+# usage: bench/fork_bench.sh          env: BUILD=build RUNS=200 JOBS=2
+# needs: a built $BUILD/cargotwin, node (to write the scenario), jq, /usr/bin/time, ps.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${BUILD:-build}
+RUNS=${RUNS:-200}
+JOBS=${JOBS:-2}
+CT=$BUILD/cargotwin
+OUT=BENCH.md
+TMP=$(mktemp -d /tmp/cargotwin-forkbench.XXXXXX)
+[[ -n ${KEEP_TMP:-} ]] || trap 'rm -rf "$TMP"' EXIT
+log() { echo "fork_bench: $*" >&2; }
+[[ -x $CT ]] || { log "no $CT: build it first (cmake --build $BUILD --target cargotwin)"; exit 2; }
+
+# the scenario: the default day and the late fault (timeline index 13)
+node -e '
+  const fs = require("fs");
+  const d = JSON.parse(fs.readFileSync("scenarios/catalog/default-day.json", "utf8"));
+  d.name = "late-fault-day";
+  d.description = "The default day with a motor fault of the left wheel late in the day (bench/fork_bench.sh). " + d.description;
+  d.timeline.push({ id: "late-fault", at: 160, do: "motor_fault", wheel: "left", torque_scale: 0.2, duration_s: 5 });
+  fs.writeFileSync(process.argv[1], JSON.stringify(d, null, 2) + "\n");
+' "$TMP/late-fault-day.json"
+FAULT_INDEX=$(jq '.timeline | length - 1' "$TMP/late-fault-day.json")
+VARY="/timeline/$FAULT_INDEX/at=130:190"
+
+# runs a sweep; prints "wall_s cpu_s peak_rss_kib peak_pss_kib" (the CPU times are the last line of
+# time's file: before it comes "Command exited with non-zero status 1" when a variant failed)
+measure() {
+  local name=$1; shift
+  local t0 t1 pid peak_rss=0 peak_pss=0
+  t0=$(date +%s.%N)
+  /usr/bin/time -f '%U %S' -o "$TMP/$name.cpu" "$CT" sweep "$TMP/late-fault-day.json" --runs "$RUNS" --same-seed -j"$JOBS" \
+    --vary "$VARY" --out "$TMP/$name" "$@" >"$TMP/$name.log" 2>&1 &
+  pid=$!
+  while kill -0 "$pid" 2>/dev/null; do
+    # the time process, the sweep under it, and the sweep's children (the runs)
+    local pids="$pid" p kids
+    for p in $pid $(ps -o pid= --ppid "$pid" 2>/dev/null); do
+      kids=$(ps -o pid= --ppid "$p" 2>/dev/null || true)
+      pids="$pids $p $kids"
+    done
+    local rss=0 pss=0
+    for p in $(echo "$pids" | tr ' ' '\n' | sort -u); do
+      [[ $p == "$pid" ]] && continue  # /usr/bin/time itself
+      if [[ -r /proc/$p/smaps_rollup ]]; then
+        read -r r s < <(awk '/^Rss:/ { r = $2 } /^Pss:/ { s = $2 } END { print r + 0, s + 0 }' "/proc/$p/smaps_rollup" 2>/dev/null || echo "0 0")
+        rss=$((rss + r))
+        pss=$((pss + s))
+      fi
+    done
+    ((rss > peak_rss)) && peak_rss=$rss
+    ((pss > peak_pss)) && peak_pss=$pss
+    sleep 0.1
+  done
+  wait "$pid" || true
+  t1=$(date +%s.%N)
+  echo "$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf("%.2f", b - a) }') $(tail -1 "$TMP/$name.cpu" | awk '{ printf("%.2f", $1 + $2) }') $peak_rss $peak_pss"
+}
+
+UPTIME_START=$(uptime)
+log "load at the start: $UPTIME_START"
+log "$RUNS variants from scratch (--no-fork), -j$JOBS"
+read -r S_WALL S_CPU S_RSS S_PSS < <(measure scratch --no-fork)
+log "scratch: $S_WALL s wall; $RUNS variants forked (--fork), -j$JOBS"
+read -r F_WALL F_CPU F_RSS F_PSS < <(measure fork --fork)
+log "fork: $F_WALL s wall"
+UPTIME_END=$(uptime)
+
+S_PASS=$(jq '.passed' "$TMP/scratch/sweep.json")
+F_PASS=$(jq '.passed' "$TMP/fork/sweep.json")
+FORKED=$(jq '.fork.forked' "$TMP/fork/sweep.json")
+SAME_VERDICTS=$(jq -n --slurpfile a "$TMP/scratch/sweep.json" --slurpfile b "$TMP/fork/sweep.json" \
+  '[range(0; $a[0].variants | length) | select($a[0].variants[.].passed == $b[0].variants[.].passed)] | length')
+SAME_EVENTS=0
+for d in "$TMP"/scratch/late-fault-day-*/; do
+  n=$(basename "$d")
+  cmp -s "$d/events.jsonl" "$TMP/fork/$n/events.jsonl" && SAME_EVENTS=$((SAME_EVENTS + 1))
+done
+SAME_HASH=$(jq -n --slurpfile a "$TMP/scratch/summary.json" --slurpfile b "$TMP/fork/summary.json" \
+  '[range(0; $a[0].runs | length) | select($a[0].runs[.].state_hash == $b[0].runs[.].state_hash)] | length')
+BASE_WALL=$(jq '.fork.base.wall_time_s' "$TMP/fork/sweep.json")
+SPEEDUP=$(awk -v a="$S_WALL" -v b="$F_WALL" 'BEGIN { printf("%.2f", a / b) }')
+CPU_RATIO=$(awk -v a="$S_CPU" -v b="$F_CPU" 'BEGIN { printf("%.2f", a / b) }')
+MEAN_FORK_T=$(jq '[.variants[].fork.t // empty] | add / length | . * 10 | round / 10' "$TMP/fork/sweep.json")
+# the median wall time of one variant, passed and failed ones apart (a failed run renders its evidence)
+med() { jq "[.variants[] | select(.passed == $2) | .wall_time_s] | sort | if length == 0 then \"n/a\" else .[length / 2 | floor] end" "$TMP/$1/sweep.json"; }
+S_MED_P=$(med scratch true); S_MED_F=$(med scratch false); F_MED_P=$(med fork true); F_MED_F=$(med fork false)
+verdict() { awk -v x="$1" -v lim="$2" 'BEGIN { print (x >= lim) ? "**met**" : "**not met**" }'; }
+mib() { awk -v k="$1" 'BEGIN { printf("%.1f", k / 1024) }'; }
+
+SECTION=$(cat <<EOF
+<!-- fork-bench:start -->
+## Forked sweeps (issue 19): checkpoint and fork
+
+Written by \`bench/fork_bench.sh\` on $(date -u '+%Y-%m-%d %H:%M UTC') at commit $(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!BENCH.md' || echo ' (with local changes)'); every figure measured by it, in one run, one sweep after the other.
+\`cargotwin sweep late-fault-day.json --runs $RUNS --same-seed -j$JOBS --vary $VARY\`: the default day plus a
+motor fault of the left wheel (20 % torque for 5 s) starting between 130 and 190 s (the day is ~199 s),
+with \`--no-fork\` (every variant from t = 0) and with \`--fork\` (the base runs once, each variant is
+forked off it just before its fault). One measurement each (not a median): the machine is shared.
+
+Load while measuring (\`uptime\`): at the start \`$UPTIME_START\`; at the end \`$UPTIME_END\`.
+
+| figure | --no-fork | --fork | ratio |
+|---|---|---|---|
+| wall time of the whole sweep, s | $S_WALL | $F_WALL | $SPEEDUP x |
+| CPU time of the sweep and its runs (user + system), s | $S_CPU | $F_CPU | $CPU_RATIO x |
+| peak memory of the process tree, sum of RSS, MiB | $(mib "$S_RSS") | $(mib "$F_RSS") | |
+| peak memory of the process tree, sum of PSS (shared pages shared out), MiB | $(mib "$S_PSS") | $(mib "$F_PSS") | |
+| variants passed | $S_PASS / $RUNS | $F_PASS / $RUNS | |
+| one passed variant's wall time (median), s | $S_MED_P | $F_MED_P | |
+| one failed variant's wall time (median; it renders its failure evidence, the same work in both), s | $S_MED_F | $F_MED_F | |
+
+Forked: $FORKED of $RUNS variants, on average at t = $MEAN_FORK_T s; the base's own run took $BASE_WALL s of wall time
+(mostly waiting for a free job). Identical verdicts: $SAME_VERDICTS / $RUNS; events.jsonl byte-identical:
+$SAME_EVENTS / $RUNS; state_hash equal: $SAME_HASH / $RUNS.
+
+| target | measured | verdict |
+|---|---|---|
+| --fork at least 3x less wall time | $SPEEDUP x | $(verdict "$SPEEDUP" 3) |
+| identical verdicts | $SAME_VERDICTS / $RUNS | $(verdict "$SAME_VERDICTS" "$RUNS") |
+<!-- fork-bench:end -->
+EOF
+)
+
+if grep -q '<!-- fork-bench:start -->' "$OUT"; then
+  printf '%s\n' "$SECTION" >"$TMP/section.md"
+  awk -v f="$TMP/section.md" '
+    /<!-- fork-bench:start -->/ { while ((getline l < f) > 0) print l; skip = 1; next }
+    /<!-- fork-bench:end -->/ { skip = 0; next }
+    !skip { print }' "$OUT" >"$TMP/bench.md"
+  cp "$TMP/bench.md" "$OUT"
+else
+  printf '\n%s\n' "$SECTION" >>"$OUT"
+fi
+log "wrote the section of $OUT: scratch $S_WALL s, fork $F_WALL s ($SPEEDUP x), verdicts identical $SAME_VERDICTS/$RUNS"
