@@ -1,7 +1,8 @@
 // The end-to-end test of `cargotwin serve` in a real browser: Debian's chromium, headless, driven by
 // playwright-core. It opens the page, registers a product, requests its load, delivers the
 // container, watches the slot turn occupied, injects a sonar fault and sees the LED turn on, then
-// off again when the sonar recovers; a page that joins late must see the same hold at once.
+// off again when the sonar recovers; a page that joins late must see the same hold at once; it forks
+// three what-ifs from the live moment and waits for their verdicts.
 // usage: node tests/serve/e2e.mjs CARGOTWIN_BINARY SCENARIO OUT_DIR   (a screenshot lands in OUT_DIR)
 import { spawn } from 'node:child_process';
 import { mkdirSync } from 'node:fs';
@@ -145,6 +146,34 @@ try {
     const t = await page.textContent('#status');
     if (!/\/cell/.test(t)) throw new Error(`status says "${t}"`);
   });
+  await step('fork 3 what-ifs from now (motor fault, delays 0-4 s): their verdicts come while the live run goes on', async () => {
+    const t0 = Number(await page.textContent('#simtime'));
+    await page.selectOption('#f-whatif select[name="kind"]', 'motor_fault');
+    await page.fill('#f-whatif input[name="param"]', '0.2');
+    await page.fill('#f-whatif input[name="n"]', '3');
+    await page.fill('#f-whatif input[name="from"]', '0');
+    await page.fill('#f-whatif input[name="to"]', '4');
+    await page.fill('#f-whatif input[name="horizon_s"]', '20');
+    await page.click('#f-whatif button');
+    await page.waitForSelector('#whatif-status[data-kind="ok"]', { timeout: 10_000 });
+    await page.waitForFunction(() => {
+      const rows = [...document.querySelectorAll('#whatifs tbody tr')];
+      return rows.length === 3 && rows.every((r) => r.dataset.state === 'passed' || r.dataset.state === 'failed');
+    }, null, { timeout: 120_000 });
+    const rows = await page.locator('#whatifs tbody tr').evaluateAll((rs) => rs.map((r) => [r.dataset.state, ...[...r.cells].map((c) => c.textContent)]));
+    const faults = rows.map((r) => Number(r[3]));
+    if (new Set(faults).size !== 3) throw new Error(`the three what-ifs' fault times are ${faults.join(', ')}`);
+    if (rows.some((r) => r[2] !== 'motor_fault' || !/loaded/.test(r[5]))) throw new Error(`rows: ${JSON.stringify(rows)}`);
+    const t1 = Number(await page.textContent('#simtime'));
+    if (!(t1 > t0)) throw new Error(`the live run did not go on: t ${t0} -> ${t1}`);
+    // a bad request is refused with what is allowed
+    await page.fill('#f-whatif input[name="n"]', '99');
+    await page.click('#f-whatif button');
+    await page.waitForSelector('#whatif-status[data-kind="error"]', { timeout: 10_000 });
+    if (!/allowed/.test(await page.textContent('#whatif-status'))) throw new Error('no "allowed" in the refusal');
+    await page.fill('#f-whatif input[name="n"]', '3');
+  });
+  await page.screenshot({ path: path.join(outDir, 'serve-whatif.png'), fullPage: true });
   await step('reset: back to the scenario\'s start', async () => {
     await page.click('#reset');
     await page.waitForSelector('#slots tr[data-slot="SLOT1"][data-status="free"]', { timeout: 20_000 });

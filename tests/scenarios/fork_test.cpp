@@ -1,0 +1,176 @@
+// tests of scenarios/fork.cpp: a whole sweep forked off one base run gives, for every variant, the
+// outputs a run of its variant file from t = 0 gives (events.jsonl and trace.csv byte for byte, the
+// same state_hash, the report equal but for wall times); variants that cannot fork say why.
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cli_fixtures.hpp"
+#include "scenarios/fork.hpp"
+#include "scenarios/runner.hpp"
+#include "scenarios/scenario.hpp"
+
+namespace fs = std::filesystem;
+using namespace cargotwin::scenarios::testing;
+using namespace cargotwin::scenarios;
+using nlohmann::json;
+
+namespace {
+
+// two loads; a sonar noise fault at a time (`at`, varied) and a wheel slip after the first container
+// is stored (`on` movedProduct, at ~40.6 s; its delay varied): the noise draws from the world's
+// random generator, the slip changes the robot's drive, so a child that did not continue exactly
+// would show it. The base has both late (80 s, 20 s after), so the variants fork at either kind.
+const char* scenario_text = R"({ "name": "fk", "seed": 5, "duration_s": 90, "layout": "tf25",
+  "products": [ { "productId": 10, "name": "grain", "weight": 120 }, { "productId": 11, "name": "timber", "weight": 95 } ],
+  "timeline": [
+    { "id": "r1", "at": 1, "do": "request_load", "pid": 10 },
+    { "at": 3, "do": "deliver_container", "pid": 10 },
+    { "id": "noise", "at": 80, "do": "sonar_fault", "mode": "noise", "sigma_cm": 15, "duration_s": 3 },
+    { "id": "slip", "on": "movedProduct", "nth": 1, "delay": 20, "do": "wheel_slip", "wheel": "left", "friction": 0.3, "duration_s": 2 },
+    { "id": "r2", "on": "loadedProduct", "nth": 1, "delay": 2, "do": "request_load", "pid": 11 },
+    { "on": "loadedProduct", "nth": 1, "delay": 4, "do": "deliver_container", "pid": 11 } ],
+  "expect": [ { "request": "r1", "outcome": "loaded" }, { "message": "loadedProduct", "count": 2 } ] })";
+
+json report_without_wall(const fs::path& p) {
+  json r = json::parse(slurp(p));
+  r.erase("wall_time_s");
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant file from t = 0", "[fork][sweep][cli]") {
+  const auto dir = scratch("fork-sweep");
+  std::ofstream(dir / "s.json") << scenario_text;
+  const auto out = dir / "out";
+  const int runs = 10;
+  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs " + std::to_string(runs) +
+                          " --same-seed --fork -j2 --vary /timeline/2/at=45:80 --vary /timeline/3/delay=0.5:20 --out " + out.string());
+  REQUIRE((rc == 0 || rc == 1));
+  const json s = json::parse(slurp(out / "sweep.json"));
+  REQUIRE(s["variants"].size() == static_cast<std::size_t>(runs));
+  CHECK(s["fork"]["mode"] == "fork");
+  CHECK(s["fork"]["forked"] == runs);
+  // the same variant files, run from scratch by a batch
+  const auto ref = dir / "ref";
+  const int brc = sh_quiet(bin + " batch " + (out / "variants").string() + " -j2 --out " + ref.string());
+  REQUIRE((brc == 0 || brc == 1));
+  int later = 0, by_message = 0;
+  for (const auto& v : s["variants"]) {
+    const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
+    INFO(name << " " << v.dump());
+    REQUIRE(v.contains("fork"));
+    REQUIRE(v["fork"].contains("t"));
+    // forked just before its first differing action: never after the varied `at`
+    CHECK(v["fork"]["t"].get<double>() <= v["values"]["/timeline/2/at"].get<double>() + 1e-9);
+    if (v["fork"]["t"].get<double>() > 40.0) ++later;
+    if (v["fork"]["t"].get<double>() + 1e-9 < v["values"]["/timeline/2/at"].get<double>()) ++by_message;
+    const auto a = out / name, b = ref / name;
+    REQUIRE(fs::exists(a / "report.json"));
+    REQUIRE(fs::exists(b / "report.json"));
+    CHECK(slurp(a / "events.jsonl") == slurp(b / "events.jsonl"));
+    CHECK(slurp(a / "trace.csv") == slurp(b / "trace.csv"));
+    const json ra = report_without_wall(a / "report.json"), rb = report_without_wall(b / "report.json");
+    CHECK(ra["state_hash"] == rb["state_hash"]);
+    CHECK(ra["scenario"] == name);
+    CHECK(ra["manifest"]["scenario_sha256"] == rb["manifest"]["scenario_sha256"]);
+    CHECK(ra == rb);
+    CHECK(v["passed"] == rb["passed"]);
+  }
+  CHECK(later == runs);  // each shared 40 s or more of its past with the base
+  CHECK(by_message > 0);  // some forked at the slip's `on` trigger, before their noise
+  CHECK(by_message < runs);
+  // the base ran once, and its file reproduces it
+  CHECK(fs::exists(out / "base" / "report.json"));
+}
+
+TEST_CASE("a sweep whose variants differ from t = 0 runs them from scratch and says why", "[fork][sweep][cli]") {
+  const auto dir = scratch("fork-refused");
+  std::ofstream(dir / "s.json") << scenario_text;
+  SECTION("--fork with a varied config: each variant from scratch, the reason in sweep.json") {
+    const auto out = dir / "out";
+    sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs 2 --same-seed --fork -j2 --vary /config/floor_friction=0.7:0.9 --out " +
+             out.string());
+    const json s = json::parse(slurp(out / "sweep.json"));
+    REQUIRE(s["variants"].size() == 2);
+    CHECK(s["fork"]["forked"] == 0);
+    for (const auto& v : s["variants"]) {
+      REQUIRE(v["fork"].contains("why_not"));
+      CHECK(v["fork"]["why_not"].get<std::string>().find("\"config\"") != std::string::npos);
+      CHECK(fs::exists(out / fs::path(v["file"].get<std::string>()).stem() / "report.json"));
+    }
+  }
+  SECTION("seeds per variant (no --same-seed): the default is from scratch, the seed named") {
+    const auto out = dir / "out2";
+    sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs 2 -j2 --vary /timeline/2/at=2:30 --out " + out.string());
+    const json s = json::parse(slurp(out / "sweep.json"));
+    CHECK(s["fork"]["mode"] == "scratch");
+    // variant 0 has the base seed itself and could fork; variant 1 cannot, and so none does
+    CHECK(s["variants"][0]["fork"]["why_not"].get<std::string>().find("another variant cannot fork") != std::string::npos);
+    CHECK(s["variants"][1]["fork"]["why_not"].get<std::string>().find("seed") != std::string::npos);
+  }
+}
+
+TEST_CASE("fork_refusal and differing_actions: what acts from t = 0, and which actions differ", "[fork]") {
+  const json base = json::parse(scenario_text);
+  const auto b = parse_scenario(base, "<base>");
+  json v = base;
+  v["name"] = "other";
+  v["description"] = "another text";
+  v["timeline"][2]["at"] = 82;
+  v["expect"][1]["message"] = "slot_changed";
+  const auto sv = parse_scenario(v, "<v>");
+  CHECK(fork_refusal(b, sv).empty());
+  CHECK(differing_actions(b, sv) == std::vector<std::size_t>{2});
+  json seed = v;
+  seed["seed"] = 6;
+  CHECK(fork_refusal(b, parse_scenario(seed, "<v>")).find("seed") != std::string::npos);
+  json dur = v;
+  dur["duration_s"] = 80;
+  CHECK(fork_refusal(b, parse_scenario(dur, "<v>")).find("duration_s") != std::string::npos);
+  json prod = v;
+  prod["products"][0]["weight"] = 121;
+  CHECK(fork_refusal(b, parse_scenario(prod, "<v>")).find("products") != std::string::npos);
+  json more = v;
+  more["timeline"].push_back(json::parse(R"({ "at": 20, "do": "remove_container" })"));
+  CHECK(fork_refusal(b, parse_scenario(more, "<v>")).find("timeline has 7 actions") != std::string::npos);
+}
+
+TEST_CASE("Run::rebase refuses a variant whose differing action has fired, or would have", "[fork]") {
+  json base = json::parse(scenario_text);
+  base["timeline"][2]["at"] = 8;
+  const auto b = parse_scenario(base, "<base>");
+  json v = base;
+  v["name"] = "later";
+  v["timeline"][2]["at"] = 12;
+  const auto later = parse_scenario(v, "<later>");
+  v["timeline"][2]["at"] = 7;
+  const auto sooner = parse_scenario(v, "<sooner>");
+  json cfg = base;
+  cfg["config"] = {{"floor_friction", 0.7}};
+  const auto other = parse_scenario(cfg, "<cfg>");
+
+  Run run(b);
+  while (run.time() < 5.0) run.step();
+  CHECK_THROWS_AS(run.rebase(other), std::invalid_argument);  // acts from t = 0
+  Run run2(b);
+  while (run2.time() < 10.0) run2.step();
+  CHECK_THROWS_AS(run2.rebase(later), std::invalid_argument);   // the base's noise fired at 8
+  Run run3(b);
+  while (run3.time() < 7.5) run3.step();
+  REQUIRE_NOTHROW(run3.rebase(later));
+  while (run3.step()) {
+  }
+  const auto r3 = run3.finish();
+  // the same as a run of the variant from t = 0
+  const auto r = run_scenario(later);
+  CHECK(events_jsonl(r3.record) == events_jsonl(r.record));
+  CHECK(r3.state_hash == r.state_hash);
+  CHECK(report_json(later, r3).find("\"scenario\": \"later\"") != std::string::npos);
+  Run run4(b);
+  while (run4.time() < 7.5) run4.step();
+  CHECK_THROWS_AS(run4.rebase(sooner), std::invalid_argument);  // its noise would have come at 7
+}
