@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
 
 # cargotwin: a physics-backed digital twin of the cargoservice hold.
-# folders are libraries; dependencies point one way: sim <- robot <- hold <- scenarios, sim <- render <- scenarios,
+# folders are libraries; dependencies point one way: sim <- robot <- hold <- wenv <- scenarios, sim <- render <- scenarios,
 # scenarios <- serve (the live web view).
 
 option(CARGOTWIN_BUILD_TESTS "build the Catch2 test suite" ON)
@@ -33,6 +33,7 @@ find_package(CLI11 REQUIRED)
 add_subdirectory(sim)
 add_subdirectory(robot)
 add_subdirectory(hold)
+add_subdirectory(wenv)
 add_subdirectory(render)
 add_subdirectory(scenarios)
 add_subdirectory(serve)

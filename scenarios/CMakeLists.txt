@@ -5,7 +5,7 @@ configure_file(default_day.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_day.cpp @O
 
 cargotwin_library(scenarios)
 target_sources(cargotwin_scenarios PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/default_day.cpp)
-target_link_libraries(cargotwin_scenarios PUBLIC cargotwin::hold cargotwin::render CLI11::CLI11)
+target_link_libraries(cargotwin_scenarios PUBLIC cargotwin::hold cargotwin::render cargotwin::wenv CLI11::CLI11)
 target_compile_definitions(cargotwin_scenarios PUBLIC CARGOTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp)
   add_executable(cargotwin main.cpp)

@@ -21,6 +21,8 @@
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
 #include "scenarios/sweep.hpp"
+#include "wenv/endpoint.hpp"
+#include "wenv/hold_env.hpp"
 
 namespace cargotwin::scenarios {
 
@@ -57,11 +59,37 @@ struct MediaArgs {
   std::string camera = "overview";
 };
 
+// --- `run --wenv` (docs/WENV.md): the robot driven by a WEnv client instead of the cargo logic ---
+struct WenvArgs {
+  bool on = false;
+  std::string host = "127.0.0.1";
+  int ws_port = 8091, http_port = 8090;  // 0 = any free port (printed)
+};
+
+// the run stepped at 1x wall time, the WEnv executor in place of the cargo logic, the endpoint's
+// sockets on their own threads; ends like any run (duration, Ctrl-C, wall limit)
+RunResult run_wenv(const ScenarioDef& sc, RunOptions opt, wenv::Endpoint& ep, const std::shared_ptr<wenv::Link>& link) {
+  opt.wheel_controller = [link](const hold::HoldWorld& w) { return wenv::make_hold_executor(link, w); };
+  Run run(sc, opt);
+  std::printf("cargotwin: %s: WEnv endpoint on %s (Ctrl-C ends the run)\n", sc.name.c_str(), ep.describe().c_str());
+  std::fflush(stdout);
+  const auto wall0 = std::chrono::steady_clock::now();
+  while (run.step()) {
+    // simulated time never runs ahead of wall time: a WEnv client's "330 ms" is 330 ms for both
+    const auto due = wall0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(run.time()));
+    if (std::chrono::steady_clock::now() < due) std::this_thread::sleep_until(due);
+  }
+  return run.finish();
+}
+// --- end of `run --wenv` ---
+
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
-           const std::string& controller, bool quiet, const MediaArgs& ma, double wall_limit_s) {
+           const std::string& controller, bool quiet, const MediaArgs& ma, double wall_limit_s, const WenvArgs& wa = {}) {
   const auto loaded = load_or_say(file);
   if (!loaded) return 2;
-  const ScenarioDef& sc = *loaded;
+  ScenarioDef sc = *loaded;
+  // a WEnv client decides when it is over: no idle stop (the robot at HOME with nothing to do)
+  if (wa.on) sc.stop_when_idle = false;
   const std::string out = out_arg.empty() ? (fs::path("out") / sc.name).string() : out_arg;
   RunOptions opt;
   opt.seed = seed;
@@ -96,7 +124,27 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     // a report from an earlier run must not look like this one's if this one is cut short
     fs::remove(fs::path(out) / "report.json");
     media->hook(opt);
-    r = run_scenario(sc, opt);
+    if (wa.on) {
+      if (!controller.empty()) {
+        std::cerr << "cargotwin: invalid input: --wenv and --controller exclude each other (the WEnv client drives the robot)\n";
+        return 2;
+      }
+      auto link = std::make_shared<wenv::Link>();
+      wenv::EndpointOptions eo;
+      eo.host = wa.host;
+      eo.ws_port = wa.ws_port;
+      eo.http_port = wa.http_port;
+      wenv::Endpoint ep(link, eo);
+      try {
+        ep.start();
+      } catch (const std::runtime_error& e) {
+        std::cerr << "cargotwin: " << e.what() << "\n";
+        return 3;
+      }
+      r = run_wenv(sc, opt, ep, link);
+    } else {
+      r = run_scenario(sc, opt);
+    }
   } catch (const std::runtime_error& e) {
     if (!controller.empty()) {
       std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
@@ -199,6 +247,11 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   double wall_limit = 0;
   run->add_option("--wall-limit", wall_limit, "wall-clock limit, s: the run ends as failed when it is reached (default: none)")
       ->check(CLI::NonNegativeNumber);
+  WenvArgs wa;
+  run->add_flag("--wenv", wa.on, "a WEnv client drives the robot (WebSocket and HTTP, docs/WENV.md), in real time");
+  run->add_option("--wenv-host", wa.host, "address the WEnv endpoint listens on (default 127.0.0.1)");
+  run->add_option("--wenv-ws-port", wa.ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
+  run->add_option("--wenv-http-port", wa.http_port, "WEnv HTTP port (default 8090; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
 
   std::string snap_file, snap_png, snap_camera = "overview", snap_size = "1280x720";
   double snap_at = 0;
@@ -256,7 +309,7 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
     return rc == 0 ? 0 : 2;
   }
   try {
-    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma, wall_limit);
+    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, quiet, ma, wall_limit, wa);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
     for (std::size_t i = 0; i < extra.size(); ++i)

@@ -183,7 +183,9 @@ struct Run::Impl {
     ccfg["controller_hz"] = cfg.controller_hz;
     ccfg["products"] = nlohmann::json::array();
     for (const auto& p : sc.products) ccfg["products"].push_back(to_json(p));
-    if (opt.controller_path.empty()) {
+    if (opt.wheel_controller) {
+      ctl = opt.wheel_controller(hw);
+    } else if (opt.controller_path.empty()) {
       hold::register_cargo_controller();
       ctl = sim::make_controller("cargo");
       cargo = static_cast<hold::CargoController*>(ctl.get());

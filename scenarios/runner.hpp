@@ -35,6 +35,7 @@ class CargoController;
 
 namespace cargotwin::sim {
 struct Commands;
+class Controller;
 }
 
 namespace cargotwin::scenarios {
@@ -58,6 +59,10 @@ struct RunOptions {
   // called just before every physics step with the world and the commands about to act on it
   // (benchmarks record the commands to replay them without the twin); read-only
   std::function<void(const hold::HoldWorld&, const sim::Commands&)> on_physics_step;
+  // a wheel-level controller in place of the built-in cargo logic (the WEnv executor of wenv/, for
+  // `run --wenv`), made once the world exists: it may read the world for the environment's own parts
+  // (contacts, container handling), never to move a body. Takes precedence over controller_path.
+  std::function<std::unique_ptr<sim::Controller>(const hold::HoldWorld&)> wheel_controller;
 };
 
 struct RunResult {

@@ -64,7 +64,7 @@ LiveTwin::LiveTwin(scenarios::ScenarioDef sc, LiveOptions opt) : sc_(std::move(s
 LiveTwin::~LiveTwin() { stop(); }
 
 void LiveTwin::build_run() {
-  scenarios::RunOptions ro;
+  scenarios::RunOptions ro = opt_.run_options;
   ro.record_samples = false;
   run_ = std::make_unique<scenarios::Run>(sc_, ro);
   log_published_ = 0;

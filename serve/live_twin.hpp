@@ -35,6 +35,7 @@ struct LiveOptions {
   int camera_width = 640, camera_height = 360;
   std::string camera = "overview";
   std::string render_backend = "auto";  // "null": no camera
+  scenarios::RunOptions run_options;    // what every run (and a reset's new one) starts from (serve --wenv)
 };
 
 class LiveTwin final : public TwinPort {

@@ -12,6 +12,8 @@
 
 #include "serve/api.hpp"
 #include "serve/live_twin.hpp"
+#include "wenv/endpoint.hpp"
+#include "wenv/hold_env.hpp"
 
 namespace cargotwin::serve {
 
@@ -195,12 +197,30 @@ int serve_main(const ServeOptions& o) {
     return 2;
   }
 
+  // --wenv: the WEnv executor in place of the cargo logic, in every run the twin builds (a reset too)
+  auto link = std::make_shared<wenv::Link>();
+  if (o.wenv) lo.run_options.wheel_controller = [link](const hold::HoldWorld& w) { return wenv::make_hold_executor(link, w); };
   LiveTwin twin(sc, lo);
   HttpServer server(twin, o.host);
   const int port = server.bind(o.port);
   if (port < 0) {
     std::cerr << "cargotwin serve: cannot listen on " << o.host << ":" << o.port << " (in use, or not an address of this machine)\n";
     return 3;
+  }
+  std::unique_ptr<wenv::Endpoint> wenv_ep;
+  if (o.wenv) {
+    wenv::EndpointOptions eo;
+    eo.host = o.host;
+    eo.ws_port = o.wenv_ws_port;
+    eo.http_port = o.wenv_http_port;
+    eo.page_url = "http://" + (o.host.find(':') != std::string::npos ? "[" + o.host + "]" : o.host) + ":" + std::to_string(port) + "/";
+    wenv_ep = std::make_unique<wenv::Endpoint>(link, eo);
+    try {
+      wenv_ep->start();
+    } catch (const std::runtime_error& e) {
+      std::cerr << "cargotwin serve: " << e.what() << "\n";
+      return 3;
+    }
   }
   struct sigaction sa {};
   sa.sa_handler = on_signal;
@@ -212,10 +232,12 @@ int serve_main(const ServeOptions& o) {
   std::thread http([&] { server.run(); });
   const std::string shown = o.host.find(':') != std::string::npos ? "[" + o.host + "]" : o.host;
   std::printf("cargotwin serve: %s on http://%s:%d/ (speed %g; Ctrl-C stops)\n", sc.name.c_str(), shown.c_str(), port, o.speed);
+  if (wenv_ep) std::printf("cargotwin serve: WEnv endpoint on %s\n", wenv_ep->describe().c_str());
   if (!server.loopback()) std::printf("cargotwin serve: warning: listening on %s, not loopback: anyone who can reach it can drive the twin\n", o.host.c_str());
   std::fflush(stdout);
   while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   twin.stop();
+  if (wenv_ep) wenv_ep->stop();  // after the twin: its executor no longer answers through the link
   server.stop();
   http.join();
   std::printf("cargotwin serve: stopped\n");
@@ -235,6 +257,9 @@ scenarios::ExtraCommand serve_command() {
     s->add_option("--camera-fps", o->camera_fps, "camera frames per wall second (default 4)");
     s->add_option("--size", o->size, "camera picture size WxH (default 640x360)");
     s->add_flag("--no-camera", o->no_camera, "no rendered camera view");
+    s->add_flag("--wenv", o->wenv, "a WEnv client drives the robot instead of the cargo logic (docs/WENV.md)");
+    s->add_option("--wenv-ws-port", o->wenv_ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
+    s->add_option("--wenv-http-port", o->wenv_http_port, "WEnv HTTP port (default 8090; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
     return s;
   };
   c.run = [o] { return serve_main(*o); };

@@ -23,6 +23,9 @@ struct ServeOptions {
   std::string camera = "overview";
   std::string size = "640x360";
   bool no_camera = false;
+  // --wenv: a WEnv client drives the robot (docs/WENV.md) on these ports (0 = any free port)
+  bool wenv = false;
+  int wenv_ws_port = 8091, wenv_http_port = 8090;
 };
 
 inline constexpr int max_streams = 8;

@@ -4,7 +4,7 @@ add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
-foreach(folder sim robot hold render scenarios serve)
+foreach(folder sim robot hold render scenarios serve wenv)
   file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
