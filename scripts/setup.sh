@@ -16,6 +16,9 @@ $SUDO apt-get install -y --no-install-recommends \
 # version of package-lock.json (npm ci: node_modules/ in the repository's root; 1.61, the last that runs
 # on Debian 12's Node.js 18)
 $SUDO apt-get install -y --no-install-recommends libcpp-httplib-dev chromium ca-certificates
+# the WEnv endpoint (wenv/): Boost.Beast for its WebSocket side (header-only, in libboost-dev; its HTTP
+# side is cpp-httplib, above); its test client is the npm package ws (package-lock.json, npm ci below)
+$SUDO apt-get install -y --no-install-recommends libboost-dev
 # Node.js and npm: Debian's, only where there is no npm yet (a machine with NodeSource's Node.js has
 # npm inside its nodejs package, which Debian's npm package would conflict with)
 command -v npm > /dev/null || $SUDO apt-get install -y --no-install-recommends nodejs npm

@@ -60,3 +60,16 @@ add_test(NAME serve/e2e-browser
                  ${PROJECT_SOURCE_DIR}/tests/serve/data/empty-hold.json ${PROJECT_BINARY_DIR}/serve-e2e)
 # alone: it runs the twin in real time beside a browser, and the wall-clock tests of batch must not share the cores with it
 set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
+# the WEnv endpoint (issue 16) driven by an independent client (node + npm ws, tests/wenv/wenv_client.mjs):
+# basicrobot24's plan "wwlw", an alarm, a wall, hostile input (plan); a 500 kg container taken and set
+# down by the environment (loaded). Real time (the twin paces itself to 1x): run alone. Exit 77 (ws
+# missing, CI unset) is a skip; with CI set the client fails instead.
+foreach(mode plan loaded)
+  add_test(NAME wenv/client-${mode}
+           COMMAND ${CARGOTWIN_NODE} ${PROJECT_SOURCE_DIR}/tests/wenv/wenv_client.mjs $<TARGET_FILE:cargotwin>
+                   ${PROJECT_SOURCE_DIR}/tests/wenv/data/wenv-$<IF:$<STREQUAL:${mode},plan>,hold,loaded>.json
+                   ${PROJECT_BINARY_DIR}/wenv-${mode} ${mode})
+  set_tests_properties(wenv/client-${mode} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
