@@ -62,6 +62,19 @@ class Client final : public sim::Actor {
   std::string name_ = "client";
 };
 
+// the system under test when an outside program drives the robot through a wheel-level controller
+// (the WEnv endpoint): no actors inside the twin
+class NoSystem final : public sim::System {
+ public:
+  const std::vector<std::string>& actors() const override { return none_; }
+  double period_s() const override { return 1.0; }
+  void on_message(const sim::Message&, const std::string&, double, const sim::SendFn&) override {}
+  void tick(double, const sim::SendFn&) override {}
+
+ private:
+  std::vector<std::string> none_;
+};
+
 // messages whose logging means the hold's state changed (snapshots are taken at them)
 bool changes_hold(const std::string& id) {
   return id == "slot_changed" || id == "led_changed" || id == "sonar_changed" || id == "loadedProduct" ||
@@ -199,10 +212,15 @@ struct Run::Impl {
     std::vector<hold::Product> catalog;
     for (const auto& p : sc.products) catalog.push_back({p.pid, p.name, p.weight});
     products = hold::ProductService(catalog);
-    system = opt.system_path.empty() ? std::unique_ptr<sim::System>(std::make_unique<hold::ReferenceCargo>(ccfg))
-                                     : sim::load_system_library(opt.system_path, ccfg.dump());
+    // a wheel-level controller from the caller (serve/run --wenv: the WEnv executor) drives the robot for
+    // an outside program that is the whole system under test: no cargo logic runs inside the twin then
+    if (opt.wheel_controller) system = std::make_unique<NoSystem>();
+    else
+      system = opt.system_path.empty() ? std::unique_ptr<sim::System>(std::make_unique<hold::ReferenceCargo>(ccfg))
+                                       : sim::load_system_library(opt.system_path, ccfg.dump());
     const nlohmann::json mcfg{{"layout", ccfg["layout"]}, {"controller_hz", cfg.controller_hz}};
-    if (opt.controller_path.empty()) motion = std::make_unique<hold::MotionLayer>();
+    if (opt.wheel_controller) motion = opt.wheel_controller(hw);
+    else if (opt.controller_path.empty()) motion = std::make_unique<hold::MotionLayer>();
     else motion = sim::load_controller_library(opt.controller_path, "basicrobot", hw.robot().params().motor_noload_speed_rad_s);
     motion->configure(mcfg);
     bus.attach(&client);

@@ -64,7 +64,7 @@ LiveTwin::~LiveTwin() { stop(); }
 std::string LiveTwin::whatif_json() const { return whatifs_->json(); }
 
 void LiveTwin::build_run() {
-  scenarios::RunOptions ro;
+  scenarios::RunOptions ro = opt_.run_options;
   ro.record_samples = false;
   ro.system_path = opt_.system_path;
   run_ = std::make_unique<scenarios::Run>(sc_, ro);

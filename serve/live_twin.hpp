@@ -36,6 +36,7 @@ struct LiveOptions {
   std::string camera = "overview";
   std::string render_backend = "auto";  // "null": no camera
   std::string system_path;              // a cargo-level plug-in; "" = the built-in cargo logic
+  scenarios::RunOptions run_options;    // what every run (and a reset's new one) starts from (serve --wenv)
 };
 
 class LiveTwin final : public TwinPort {

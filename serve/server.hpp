@@ -24,6 +24,9 @@ struct ServeOptions {
   std::string size = "640x360";
   bool no_camera = false;
   std::string system;         // a cargo-level plug-in (.so); "" = the built-in cargo logic
+  // --wenv: a WEnv client drives the robot (docs/WENV.md) on these ports (0 = any free port)
+  bool wenv = false;
+  int wenv_ws_port = 8091, wenv_http_port = 8090;
 };
 
 inline constexpr int max_streams = 8;

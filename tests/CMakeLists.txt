@@ -4,7 +4,7 @@ add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
-foreach(folder sim robot hold render scenarios serve wire)
+foreach(folder sim robot hold render scenarios serve wire wenv)
   file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
@@ -109,3 +109,15 @@ if(TARGET test_scenarios)
 endif()
 # the folders' layering holds: no include goes up (tests/layering.cmake)
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/tests/layering.cmake)
+# the WEnv endpoint (issue 16) driven by an independent client (node + npm ws, tests/wenv/wenv_client.mjs):
+# basicrobot24's plan "wwlw", an alarm, a wall, hostile input (plan); a 500 kg container taken and set
+# down by the environment (loaded). Real time (the twin paces itself to 1x): run alone. Exit 77 (ws
+# missing, CI unset) is a skip; with CI set the client fails instead.
+foreach(mode plan loaded)
+  add_test(NAME wenv/client-${mode}
+           COMMAND ${CARGOTWIN_NODE} ${PROJECT_SOURCE_DIR}/tests/wenv/wenv_client.mjs $<TARGET_FILE:cargotwin>
+                   ${PROJECT_SOURCE_DIR}/tests/wenv/data/wenv-$<IF:$<STREQUAL:${mode},plan>,hold,loaded>.json
+                   ${PROJECT_BINARY_DIR}/wenv-${mode} ${mode})
+  set_tests_properties(wenv/client-${mode} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
