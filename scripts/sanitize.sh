@@ -3,7 +3,7 @@
 # UndefinedBehaviorSanitizer (build-asan/, only the tests, the command and the fuzz targets); the
 # unit tests and a few scenarios under the sanitizers; then each fuzz target for FUZZ_SECONDS
 # (default 60), two at a time.
-# usage: scripts/sanitize.sh            (after scripts/setup.sh; from anywhere)
+# usage: scripts/sanitize.sh            (after scripts/setup.sh --tests; from anywhere)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-asan

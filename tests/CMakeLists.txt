@@ -53,7 +53,7 @@ if(CARGOTWIN_FUZZ)
 endif()
 
 # the browser test of `cargotwin serve`: Debian's chromium driven by playwright-core (both installed
-# by scripts/setup.sh: apt-get and `npm ci`); screenshots in build/serve-e2e/
+# by scripts/setup.sh --tests: apt-get and `npm ci`); screenshots in build/serve-e2e/
 find_program(CARGOTWIN_NODE node)
 add_test(NAME serve/e2e-browser
          COMMAND ${CARGOTWIN_NODE} ${PROJECT_SOURCE_DIR}/tests/serve/e2e.mjs $<TARGET_FILE:cargotwin>
