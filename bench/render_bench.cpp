@@ -10,11 +10,17 @@
 // Each figure is measured REPEATS times; median, min and max are printed.
 //
 // usage: render_bench [REPEATS] [FRAMES] [RUNS]   (defaults 3, 200 and 1; RUNS 0 skips part 2, the whole runs)
+//        render_bench --hashes [EVERY]   the pixels of the default day's video frames (30 fps), every
+//        EVERY-th frame (default 1) in each camera at 1280x720 and 640x480 (and 2x MSAA at 1280x720),
+//        drawn by one renderer per case in sequence as --video does: one FNV-1a hash per frame on
+//        stdout and a hash of them all last. Two builds that print the same lines draw the same pixels.
 #include <algorithm>
 #include <atomic>
+#include <cstdint>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -40,12 +46,23 @@ void row(const std::string& what, const std::vector<double>& v, const char* unit
   std::fflush(stdout);
 }
 
-// frames per second of rendering one scene n times
-double fps(render::Renderer& r, const sim::SceneView& s, int n) {
+// CPU time of the whole process (every thread: llvmpipe's rasteriser threads too), s
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// frames per second of rendering one scene n times; *cpu_ms: CPU time per frame, ms (the figure a
+// shared machine disturbs least)
+double fps(render::Renderer& r, const sim::SceneView& s, int n, double* cpu_ms) {
   r.render(s);  // warm-up: shaders, label textures
+  const double c0 = cpu_now();
   const auto t0 = Clock::now();
   for (int i = 0; i < n; ++i) r.render(s);
-  return n / seconds(Clock::now() - t0);
+  const double wall = seconds(Clock::now() - t0);
+  *cpu_ms = 1000 * (cpu_now() - c0) / n;
+  return n / wall;
 }
 
 // the real-time factor of one run of sc, with the pictures media asks for (none when empty)
@@ -65,9 +82,56 @@ double rtf(const scenarios::ScenarioDef& sc, const std::optional<scenarios::Medi
   return r.record.sim_time_s / seconds(Clock::now() - t0);
 }
 
+// FNV-1a, 64 bits
+std::uint64_t fnv(const std::uint8_t* p, std::size_t n, std::uint64_t h = 1469598103934665603ull) {
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+
+int hashes(int every) {
+  const scenarios::ScenarioDef sc = scenarios::default_scenario();
+  std::vector<sim::SceneView> scenes;
+  {
+    scenarios::RunOptions opt;
+    opt.frame_hz = 30;
+    int k = 0;
+    opt.on_frame = [&](double, const sim::SceneView& s) {
+      if (k++ % every == 0) scenes.push_back(s);
+    };
+    scenarios::run_scenario(sc, opt);
+  }
+  struct Case {
+    int w, h, samples;
+    const char* camera;
+  };
+  const Case cases[] = {{1280, 720, 1, "overview"}, {640, 480, 1, "overview"}, {1280, 720, 1, "top"},
+                        {640, 480, 1, "top"},       {1280, 720, 1, "follow"},  {640, 480, 1, "follow"},
+                        {1280, 720, 2, "overview"}};
+  std::uint64_t all = 1469598103934665603ull;
+  for (const Case& c : cases) {
+    render::RenderOptions ro;
+    ro.width = c.w, ro.height = c.h, ro.samples = c.samples, ro.camera = c.camera;
+    auto r = render::Renderer::create(ro);
+    if (!r->available()) {
+      std::fprintf(stderr, "render_bench: the OSMesa renderer is not available: %s\n", r->why_not().c_str());
+      return 1;
+    }
+    for (std::size_t i = 0; i < scenes.size(); ++i) {
+      const render::Image img = r->render(scenes[i]);
+      const std::uint64_t h = fnv(img.rgb.data(), img.rgb.size());
+      all = fnv(reinterpret_cast<const std::uint8_t*>(&h), sizeof h, all);
+      std::printf("%dx%d %s %dx frame %zu t=%.4f %016llx\n", c.w, c.h, c.camera, c.samples, i * every, scenes[i].hud.t,
+                  static_cast<unsigned long long>(h));
+    }
+  }
+  std::printf("all %zu scenes x %zu cases: %016llx\n", scenes.size(), std::size(cases), static_cast<unsigned long long>(all));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--hashes") return hashes(argc > 2 ? std::max(1, std::atoi(argv[2])) : 1);
   const int repeats = argc > 1 ? std::atoi(argv[1]) : 3;
   const int frames = argc > 2 ? std::atoi(argv[2]) : 200;
   const bool runs = argc > 3 ? std::atoi(argv[3]) != 0 : true;
@@ -121,9 +185,15 @@ int main(int argc, char** argv) {
       break;
     }
     if (&c == &cases.front()) std::printf("  (%s)\n", r->info().c_str());
-    std::vector<double> v;
-    for (int i = 0; i < repeats; ++i) v.push_back(fps(*r, *scene, frames));
-    row(std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + (c.samples > 1 ? " 2x MSAA" : ""), v, "frames/s");
+    std::vector<double> v, cpu;
+    for (int i = 0; i < repeats; ++i) {
+      double ms = 0;
+      v.push_back(fps(*r, *scene, frames, &ms));
+      cpu.push_back(ms);
+    }
+    const std::string name = std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + (c.samples > 1 ? " 2x MSAA" : "");
+    row(name, v, "frames/s");
+    row(name + ", CPU per frame", cpu, "ms");
   }
 
   // what a still costs besides rendering: the PNG (zlib)
@@ -132,15 +202,18 @@ int main(int argc, char** argv) {
     ro.samples = 2;
     auto r = render::Renderer::create(ro);
     const render::Image img = r->render(*scene);
-    std::vector<double> v;
+    std::vector<double> v, cpu;
     std::size_t bytes = 0;
     for (int i = 0; i < repeats; ++i) {
       const int n = std::max(1, frames / 10);
+      const double c0 = cpu_now();
       const auto t0 = Clock::now();
       for (int k = 0; k < n; ++k) bytes = render::encode_png(img).size();
       v.push_back(n / seconds(Clock::now() - t0));
+      cpu.push_back(1000 * (cpu_now() - c0) / n);
     }
     row("PNG encoding 1280x720 (" + std::to_string(bytes / 1024) + " KB)", v, "images/s");
+    row("PNG encoding 1280x720, CPU per image", cpu, "ms");
   }
 
   // 2. whole runs of the default day

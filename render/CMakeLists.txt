@@ -6,6 +6,9 @@ target_link_libraries(cargotwin_render PUBLIC cargotwin::sim)
 # stb (PNG writer, TrueType rasteriser) is needed in both modes: images and text need no OpenGL.
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 target_link_libraries(cargotwin_render PRIVATE PkgConfig::STB)
+# PNG files through libpng (zlib's fastest level: several times faster than stb's writer)
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+target_link_libraries(cargotwin_render PRIVATE PkgConfig::PNG)
 
 if(CARGOTWIN_WITH_RENDER)
   # libOSMesa is not linked: gl_api.cpp dlopens libOSMesa.so.8 when the first OSMesa renderer is

@@ -28,7 +28,7 @@ $SUDO apt-get update
 $SUDO apt-get install -y --no-install-recommends \
   build-essential cmake pkg-config \
   libbullet-dev libeigen3-dev libosmesa6-dev \
-  nlohmann-json3-dev catch2 libcli11-dev libstb-dev libcpp-httplib-dev \
+  nlohmann-json3-dev catch2 libcli11-dev libstb-dev libpng-dev libcpp-httplib-dev \
   ffmpeg fonts-dejavu-core ca-certificates
 [[ $TESTS == 1 ]] || exit 0
 
