@@ -60,7 +60,8 @@ std::string format_time(double t) {
 // --- Image -------------------------------------------------------------------------------------
 
 Image::Image(int w, int h, Rgb8 fill) : width(std::max(0, w)), height(std::max(0, h)) {
-  rgb.resize(static_cast<size_t>(width) * height * 3);
+  rgb.resize(static_cast<size_t>(width) * height * 3);  // zeros: black needs no second pass
+  if (fill.r == 0 && fill.g == 0 && fill.b == 0) return;
   for (size_t i = 0; i < rgb.size(); i += 3) {
     rgb[i] = fill.r;
     rgb[i + 1] = fill.g;

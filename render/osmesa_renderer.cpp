@@ -20,6 +20,7 @@
 // load Mesa and LLVM).
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <array>
 #include <map>
 #include <numbers>
@@ -664,9 +665,8 @@ class OsMesaRenderer final : public Renderer::Impl {
   // the casters' shadows on the floor: per caster the convex hull of its stand-in points flattened
   // along the key light (all shapes are convex), filled at full strength, with a fringe fading to
   // nothing outside it whose width grows with the height of the point that cast it (a penumbra:
-  // sharp where a box meets the floor, soft under the top of a wall). Also the screen rectangle
-  // the shadows cover. false when nothing casts.
-  bool shadow_geometry(const Mat4& view_proj) {
+  // sharp where a box meets the floor, soft under the top of a wall). false when nothing casts.
+  bool shadow_geometry() {
     const Vec3 k = key_dir();
     const double sx = k.x / k.z, sy = k.y / k.z;
     const double spread = 0.07;  // penumbra width per metre of height
@@ -715,21 +715,6 @@ class OsMesaRenderer final : public Renderer::Impl {
       }
     }
     if (v.empty()) return false;
-    // the covered screen rectangle, for the scissor of the darkening pass
-    double x0 = 1, y0 = 1, x1 = -1, y1 = -1;
-    bool behind = false;
-    for (const Vtx& q : v) {
-      const auto c = view_proj.transform4({q.p[0], q.p[1], q.p[2]});
-      if (c[3] <= 1e-6) {
-        behind = true;
-        break;
-      }
-      x0 = std::min(x0, c[0] / c[3]), x1 = std::max(x1, c[0] / c[3]);
-      y0 = std::min(y0, c[1] / c[3]), y1 = std::max(y1, c[1] / c[3]);
-    }
-    if (behind) x0 = y0 = -1, x1 = y1 = 1;
-    auto px = [](double ndc, int size) { return std::clamp(static_cast<int>(std::floor((ndc + 1) * 0.5 * size)), 0, size); };
-    shadow_box_ = {px(x0, w_) - 1, px(y0, h_) - 1, px(x1, w_) + 2, px(y1, h_) + 2};
     shadow_count_ = static_cast<GLsizei>(v.size());
     glBindBuffer(GL_ARRAY_BUFFER, shadow_vbo_);
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vtx)), v.data(), GL_STREAM_DRAW);
@@ -825,7 +810,7 @@ class OsMesaRenderer final : public Renderer::Impl {
     }
     // 4. soft shadows: their strength is gathered in the alpha channel (max, where the stencil
     //    marks the floor or a marking), then those pixels are darkened by it in one pass
-    if (opts.shadows && shadow_geometry(cam.view_proj)) {
+    if (opts.shadows && shadow_geometry()) {
       glStencilFunc(GL_LEQUAL, 1, 0xFF);  // 1 <= stencil
       glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_TRUE);
       glBlendEquation(GL_MAX);
@@ -836,20 +821,18 @@ class OsMesaRenderer final : public Renderer::Impl {
       glBindVertexArray(shadow_vao_);
       glDrawArrays(GL_TRIANGLES, 0, shadow_count_);
       glBlendEquation(GL_FUNC_ADD);
-      // dst.rgb *= 1 - dst.a over the covered rectangle: a screen quad (identity view)
-      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_FALSE);
-      glBlendFunc(GL_ZERO, GL_ONE_MINUS_DST_ALPHA);
-      glEnable(GL_SCISSOR_TEST);
-      glScissor(shadow_box_[0], shadow_box_[1], shadow_box_[2] - shadow_box_[0], shadow_box_[3] - shadow_box_[1]);
-      use(kEmissive);
-      glUniformMatrix4fv(p->view_proj, 1, GL_FALSE, id.data());
-      glUniform4f(p->color, 0, 0, 0, 1);
-      glBindVertexArray(vao_);
-      const MeshRange& q = meshes_[static_cast<int>(MeshId::quad)];
-      glDrawArrays(GL_TRIANGLES, q.first, q.count);
-      glUniformMatrix4fv(p->view_proj, 1, GL_FALSE, vp.data());
-      glDisable(GL_SCISSOR_TEST);
+      // dst.rgb *= 1 - dst.a where the shadows were gathered: the same triangles again (the same
+      //    samples: same vertices, same transform, same stencil test), each sample's alpha set to
+      //    0 as it is darkened, so that overlapping triangles darken it once. Pixels no shadow
+      //    touched keep alpha 0 and are not visited at all: a screen rectangle around the shadows
+      //    (the way before, with the same result) blended about twice as many pixels.
       glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+      glBlendFuncSeparate(GL_ZERO, GL_ONE_MINUS_DST_ALPHA, GL_ZERO, GL_ZERO);
+      use(kEmissive);
+      glUniform4f(p->color, 0, 0, 0, 1);
+      glUniformMatrix4fv(p->model, 1, GL_FALSE, id.data());
+      glDrawArrays(GL_TRIANGLES, 0, shadow_count_);
+      glBindVertexArray(vao_);
     }
     glDisable(GL_STENCIL_TEST);
     glEnable(GL_DEPTH_TEST);
@@ -871,16 +854,16 @@ class OsMesaRenderer final : public Renderer::Impl {
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     rgba_.resize(static_cast<size_t>(w_) * h_ * 4);
     glReadPixels(0, 0, w_, h_, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
-    // GL rows run bottom up: flip while dropping alpha
+    // GL rows run bottom up: flip while dropping alpha. Each pixel goes as one 4-byte store whose
+    // last byte (alpha) the next pixel overwrites: a third of the stores of byte by byte. The last
+    // pixel of the image, which has no next one, is copied byte by byte.
     Image img(w_, h_);
     for (int y = 0; y < h_; ++y) {
       const std::uint8_t* src = &rgba_[static_cast<size_t>(h_ - 1 - y) * w_ * 4];
       std::uint8_t* dst = &img.rgb[static_cast<size_t>(y) * w_ * 3];
-      for (int x = 0; x < w_; ++x) {
-        dst[3 * x] = src[4 * x];
-        dst[3 * x + 1] = src[4 * x + 1];
-        dst[3 * x + 2] = src[4 * x + 2];
-      }
+      const int n = y + 1 < h_ ? w_ : w_ - 1;
+      for (int x = 0; x < n; ++x) std::memcpy(dst + 3 * x, src + 4 * x, 4);
+      if (n < w_) std::memcpy(dst + 3 * n, src + 4 * n, 3);
     }
     return img;
   }
@@ -891,7 +874,6 @@ class OsMesaRenderer final : public Renderer::Impl {
   std::string info_;
   GLuint vao_ = 0, vbo_ = 0, grid_vao_ = 0, grid_vbo_ = 0, shadow_vao_ = 0, shadow_vbo_ = 0;
   GLsizei shadow_count_ = 0;
-  std::array<int, 4> shadow_box_{0, 0, 0, 0};  // x0, y0, x1, y1 px (GL rows, bottom up)
   GLuint msaa_fbo_ = 0, msaa_rb_[2] = {0, 0};
   GLsizei grid_count_ = 0;
   std::array<double, 3> grid_key_{0, 0, 0};
