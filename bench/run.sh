@@ -111,6 +111,14 @@ J1=$(col 1 "$TMP/batch-j1" | median)
 J2=$(col 1 "$TMP/batch-j2" | median)
 SPEEDUP_OF_MEDIANS=$(awk -v a="$J1" -v b="$J2" 'BEGIN { printf("%.2f", a / b) }')
 SPEEDUP=$(paste -d' ' "$TMP/batch-j1" "$TMP/batch-j2" | awk '{ h = NF / 2; print $1 / $(h + 1) }' | median | awk '{ printf("%.2f", $1) }')
+VIDEO_WALL=$(col 1 "$TMP/video" | median | awk '{ printf("%.2f", $1) }')
+VIDEO_CPU=$(col 4 "$TMP/video" | median | awk '{ printf("%.1f", $1) }')
+VIDEO_RTF=$(awk '{ print $2 / $1 }' "$TMP/video" | median | awk '{ printf("%.1f", $1) }')
+# render_bench's medians: the first figure after "median" on a row
+rb() { grep -F "$1" "$TMP/render.txt" | grep -v -F "$2" | sed -n '1,1p' | awk '{ for (i = 1; i < NF; ++i) if ($i == "median") { print $(i + 1); exit } }'; }
+R640=$(rb '640x480 overview ' 'CPU'); R640_CPU=$(rb '640x480 overview, CPU' '@@')
+R720=$(rb '1280x720 overview ' 'CPU' | sed -n 1p); R720_CPU=$(rb '1280x720 overview, CPU' '@@')
+RPNG=$(rb 'PNG encoding 1280x720 (' 'CPU'); RPNG_CPU=$(rb 'PNG encoding 1280x720, CPU' '@@')
 RATIO=$(grep '^| twin wall / bare wall' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 PEER=$(grep '^| Bullet steps/s / MuJoCo' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "nan") print "not measured"; else if ((op == "<=" && x <= lim) || (op == ">=" && x >= lim) || (op == "<" && x < lim) || (op == ">" && x > lim)) print "**met**"; else print "**not met**" }'; }
@@ -234,5 +242,12 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "| faster than MuJoCo on the equivalent world | Bullet/MuJoCo steps/s = $PEER | $(verdict "$PEER" 1.0 '>') |"
   echo "| -j2 at least 1.8x faster than -j1 | $SPEEDUP x (median of the pairs; ratio of the medians $SPEEDUP_OF_MEDIANS x) | $(verdict "$SPEEDUP" 1.8 '>=') |"
   echo "| the default day headless under 1 s of wall time | wall $DAY_WALL s (CPU $DAY_CPU s) | $(verdict "$DAY_WALL" 1.0 '<') |"
+  echo "| \`run --video\` of the default day at least 6x real time (1280x720, 30 fps; 2.8x on 2026-12-15, commit 8e62f13) | ${VIDEO_RTF}x (wall $VIDEO_WALL s, CPU of cargotwin and ffmpeg $VIDEO_CPU s) | $(verdict "$VIDEO_RTF" 6 '>=') |"
+  echo "| rendering at least 500 frames/s at 640x480 (overview, HUD and shadows on) | $R640 frames/s (CPU $R640_CPU ms a frame) | $(verdict "$R640" 500 '>=') |"
+  echo "| rendering at least 200 frames/s at 1280x720 | $R720 frames/s (CPU $R720_CPU ms a frame) | $(verdict "$R720" 200 '>=') |"
+  echo "| PNG snapshots at least 60 images/s at 1280x720 | $RPNG images/s (CPU $RPNG_CPU ms an image) | $(verdict "$RPNG" 60 '>=') |"
+  echo
+  echo "Wall-clock targets are judged on the median wall time, which other programs on the machine slow down (see the load"
+  echo "above); the CPU figures beside them are what the work itself costs."
 } >"$OUT"
 log "wrote $OUT (load average at the start $LOAD_START, at the end $LOAD_END)"

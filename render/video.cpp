@@ -92,6 +92,40 @@ bool write_all(int fd, const std::uint8_t* data, size_t n) {
 
 }  // namespace
 
+// BT.601, limited range (Y 16..235, Cb/Cr 16..240), what ffmpeg assumes for yuv420p without other
+// tags and what its rgb24 conversion made: Y per pixel, Cb and Cr from the mean of each 2x2 block.
+// Integer weights in 1/256 (the classic 66/129/25 set); sizes must be even.
+void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out) {
+  const int w = img.width, h = img.height;
+  out.resize(static_cast<size_t>(w) * h * 3 / 2);
+  std::uint8_t* Y = out.data();
+  std::uint8_t* U = Y + static_cast<size_t>(w) * h;
+  std::uint8_t* V = U + static_cast<size_t>(w / 2) * (h / 2);
+  const std::uint8_t* px = img.rgb.data();
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* row = px + static_cast<size_t>(y) * w * 3;
+    std::uint8_t* yr = Y + static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      const int r = row[3 * x], g = row[3 * x + 1], b = row[3 * x + 2];
+      yr[x] = static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16);
+    }
+  }
+  for (int y = 0; y < h / 2; ++y) {
+    const std::uint8_t* r0 = px + static_cast<size_t>(2 * y) * w * 3;
+    const std::uint8_t* r1 = r0 + static_cast<size_t>(w) * 3;
+    std::uint8_t* ur = U + static_cast<size_t>(y) * (w / 2);
+    std::uint8_t* vr = V + static_cast<size_t>(y) * (w / 2);
+    for (int x = 0; x < w / 2; ++x) {
+      const int i = 6 * x;
+      const int r = (r0[i] + r0[i + 3] + r1[i] + r1[i + 3] + 2) >> 2;
+      const int g = (r0[i + 1] + r0[i + 4] + r1[i + 1] + r1[i + 4] + 2) >> 2;
+      const int b = (r0[i + 2] + r0[i + 5] + r1[i + 2] + r1[i + 5] + 2) >> 2;
+      ur[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
+      vr[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
+    }
+  }
+}
+
 VideoWriter::~VideoWriter() {
   if (is_open()) close();
 }
@@ -126,10 +160,14 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
   tmp_ = (p.parent_path() / ("." + p.filename().string() + ".part.mp4")).string();
   log_ = path + ".log";
 
-  // raw rgb24 frames in on stdin at the given rate, H.264 yuv420p MP4 out, no audio; +faststart
-  // puts the index first so the file plays while it is still being copied
+  // raw frames in on stdin at the given rate, H.264 yuv420p MP4 out, no audio; +faststart puts
+  // the index first so the file plays while it is still being copied. Even sizes go down the pipe
+  // already in yuv420p (converted here, see to_yuv420p): ffmpeg's own rgb24 -> yuv420p conversion
+  // cost it about 4 ms a frame at 1280x720, a third of what it spent per frame, and the pipe
+  // carries half the bytes. Odd sizes go as rgb24 and ffmpeg pads them.
+  yuv_ = width % 2 == 0 && height % 2 == 0;
   std::vector<std::string> args = {opts.ffmpeg, "-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo",
-                                   "-pix_fmt", "rgb24", "-s", std::to_string(width) + "x" + std::to_string(height),
+                                   "-pix_fmt", yuv_ ? "yuv420p" : "rgb24", "-s", std::to_string(width) + "x" + std::to_string(height),
                                    "-framerate", std::to_string(opts.fps), "-i", "pipe:0", "-an"};
   // yuv420p needs even sizes: pad odd ones by a pixel
   if (width % 2 || height % 2) args.insert(args.end(), {"-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"});
@@ -159,7 +197,14 @@ bool VideoWriter::write(const Image& frame) {
   if (frame.width != width_ || frame.height != height_)
     return fail("frame " + std::to_string(frame.width) + "x" + std::to_string(frame.height) + " does not match the video's " +
                 std::to_string(width_) + "x" + std::to_string(height_));
-  if (!write_all(fd_, frame.rgb.data(), frame.rgb.size())) {
+  const std::uint8_t* data = frame.rgb.data();
+  size_t size = frame.rgb.size();
+  if (yuv_) {
+    to_yuv420p(frame, yuv_buf_);
+    data = yuv_buf_.data();
+    size = yuv_buf_.size();
+  }
+  if (!write_all(fd_, data, size)) {
     // ffmpeg has gone: collect its exit and its last words, then clean up
     const std::string why = std::strerror(errno);
     ::close(fd_);

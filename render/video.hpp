@@ -1,14 +1,16 @@
 #pragma once
-// H.264 MP4 video through the `ffmpeg` program: raw rgb24 frames go down a pipe to a child
-// process (posix_spawn), which encodes yuv420p at a fixed frame rate.
+// H.264 MP4 video through the `ffmpeg` program: raw frames (yuv420p, converted here; rgb24 for odd
+// sizes) go down a pipe to a child process (posix_spawn), which encodes them at a fixed frame rate.
 //
 // The file appears at its final path only when close() succeeds: ffmpeg writes to a hidden
 // temporary name beside it (".<name>.part.mp4"), renamed on a clean exit. ffmpeg missing, a
 // crashed encoder or a frame of the wrong size are reported through error() (never a crash; a
 // dead pipe does not raise SIGPIPE in the caller). ffmpeg's own messages go to "<path>.log"
 // while it runs; their last lines end up in error(), and the log is removed when it is over.
+#include <cstdint>
 #include <string>
 #include <sys/types.h>
+#include <vector>
 
 #include "render/image.hpp"
 
@@ -20,6 +22,10 @@ struct VideoOptions {
   std::string preset = "veryfast"; // x264 speed/size trade-off
   std::string ffmpeg = "ffmpeg";   // the program: a name looked up in PATH, or a path
 };
+
+// RGB8 to planar YUV 4:2:0 (BT.601, limited range; Y plane, then Cb, then Cr), as the video's
+// frames go to ffmpeg; width and height must be even
+void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out);
 
 class VideoWriter {
  public:
@@ -51,6 +57,8 @@ class VideoWriter {
   std::string path_, tmp_, log_;
   int width_ = 0, height_ = 0, frames_ = 0;
   int fd_ = -1;      // the pipe's write end
+  bool yuv_ = false; // frames go down the pipe as yuv420p (even sizes), else rgb24
+  std::vector<std::uint8_t> yuv_buf_;
   pid_t pid_ = -1;
   std::string error_;
 };

@@ -186,6 +186,82 @@ class PngPool {
   bool closing_ = false;
 };
 
+// The video's frames drawn and handed to ffmpeg by a thread of its own, fed with copies of the
+// run's scenes: the run (physics, controllers) goes on while a frame is drawn, and ffmpeg encodes
+// in its own process, so the three overlap. The thread makes its renderer itself (an OpenGL
+// context is current in one thread) and draws the frames in order: the same pixels as drawing
+// them in the run's thread. push() blocks while max_queued scenes wait (memory stays bounded).
+class VideoThread {
+ public:
+  ~VideoThread() { stop(); }
+  // opts: the renderer's; the writer is open and written only by the thread until stop()
+  void start(render::RenderOptions opts, render::VideoWriter* writer) {
+    opts_ = std::move(opts);
+    writer_ = writer;
+    thread_ = std::thread([this] { work(); });
+  }
+  bool running() const { return thread_.joinable(); }
+  void push(const sim::SceneView& s) {
+    std::unique_lock lk(mu_);
+    room_.wait(lk, [&] { return jobs_.size() < max_queued || failed_; });
+    if (failed_) return;  // the video is already given up: the scene is not needed
+    jobs_.push_back(s);
+    ready_.notify_one();
+  }
+  // every scene drawn and written (or dropped after a failure); the thread joined
+  void stop() {
+    if (!thread_.joinable()) return;
+    {
+      std::lock_guard lk(mu_);
+      closing_ = true;
+    }
+    ready_.notify_all();
+    thread_.join();
+  }
+  // after stop(): whether the writer failed (it is then aborted), and what to tell the user
+  bool failed() const { return failed_; }
+  std::vector<std::string> warnings;
+  static constexpr std::size_t max_queued = 4;
+
+ private:
+  void work() {
+    std::unique_ptr<render::Renderer> r;
+    for (;;) {
+      sim::SceneView s;
+      {
+        std::unique_lock lk(mu_);
+        ready_.wait(lk, [&] { return !jobs_.empty() || closing_; });
+        if (jobs_.empty()) return;
+        s = std::move(jobs_.front());
+        jobs_.pop_front();
+        room_.notify_one();
+      }
+      std::string why;
+      if (!r) {
+        r = render::Renderer::create(opts_);
+        if (!r->available()) why = "no pictures: the renderer is not available (" + r->why_not() + ")";
+      }
+      if (why.empty() && !writer_->write(r->render(s))) why = "video.mp4 not written: " + writer_->error();
+      if (!why.empty()) {
+        writer_->abort();
+        std::lock_guard lk(mu_);
+        warnings.push_back(why);
+        failed_ = true;
+        jobs_.clear();
+        room_.notify_all();
+        return;
+      }
+    }
+  }
+  render::RenderOptions opts_;
+  render::VideoWriter* writer_ = nullptr;
+  std::thread thread_;
+  std::mutex mu_;
+  std::condition_variable ready_, room_;
+  std::deque<sim::SceneView> jobs_;
+  bool closing_ = false, failed_ = false;
+};
+
 struct Kept {
   double t = 0;          // the tick's time, s
   std::int64_t k = 0;    // its place on the grid of 1/evidence_hz
@@ -228,12 +304,13 @@ struct Media::Impl {
   MediaOptions o;
   std::vector<std::string> warnings;
 
-  // renderers, made when first needed: video frames (no anti-aliasing) and stills
-  std::unique_ptr<render::Renderer> video_r, still_r, evidence_r;
+  // renderers, made when first needed: stills and evidence (the video's is the video thread's)
+  std::unique_ptr<render::Renderer> still_r, evidence_r;
   bool gl_failed = false;
 
   render::VideoWriter video;
   bool video_on = false;
+  VideoThread video_thread;  // draws the video's frames (declared after the writer: stopped first)
 
   // snapshots: written as they come; a thumbnail of each kept for the contact sheet
   int snap_n = 0;
@@ -257,6 +334,7 @@ struct Media::Impl {
   explicit Impl(MediaOptions opts) : o(std::move(opts)) {}
   // a run that never reached finish() (it threw) leaves no half video behind
   ~Impl() {
+    video_thread.stop();
     if (video_on) video.abort();
   }
 
@@ -288,16 +366,8 @@ struct Media::Impl {
 
   void frame(double t, const sim::SceneView& s) {
     if (video_on) {
-      if (auto* r = renderer(video_r, 1)) {
-        if (!video.write(r->render(s))) {
-          warnings.push_back("video.mp4 not written: " + video.error());
-          video.abort();
-          video_on = false;
-        }
-      } else {
-        video.abort();
-        video_on = false;
-      }
+      if (!video_thread.running()) video_thread.start(view_options(1), &video);
+      video_thread.push(s);
     }
     // the low-rate grid (the same ticks whatever the video's rate): the evidence, and the last
     // scene (the plan under the trajectory), so that neither depends on --video or --fps
@@ -540,8 +610,16 @@ std::vector<std::string> Media::finish(const ScenarioDef& sc, const RunResult& r
   std::vector<std::string> written;
   if (m.video_on) {
     m.video_on = false;
-    if (m.video.close()) written.push_back("video.mp4");
-    else m.warnings.push_back("video.mp4 not written: " + m.video.error());
+    m.video_thread.stop();
+    for (const auto& w : m.video_thread.warnings)
+      if (std::find(m.warnings.begin(), m.warnings.end(), w) == m.warnings.end()) m.warnings.push_back(w);
+    if (m.video_thread.failed()) {
+      // already aborted by the thread; its reason is in the warnings
+    } else if (m.video.close()) {
+      written.push_back("video.mp4");
+    } else {
+      m.warnings.push_back("video.mp4 not written: " + m.video.error());
+    }
   }
   if (m.o.snapshots) {
     const auto snaps = m.snapshots_written();

@@ -3,6 +3,8 @@
 #include <catch2/catch.hpp>
 
 #include <array>
+#include <cstdlib>
+#include <vector>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -143,4 +145,53 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
   CHECK_THAT(bad.error(), Catch::Contains("must be positive"));
   CHECK_FALSE(bad.open(path, 10, 10, {.fps = 0}));
   CHECK_THAT(bad.error(), Catch::Contains("fps"));
+}
+
+TEST_CASE("frames go to ffmpeg in yuv420p as ffmpeg itself would convert them", "[video]") {
+  if (!VideoWriter::ffmpeg_available()) {
+    REQUIRE(std::getenv("CI") == nullptr);  // CI installs ffmpeg: its absence there is a failure
+    WARN("ffmpeg not found: conversion test skipped (apt-get install ffmpeg)");
+    return;
+  }
+  // smooth gradients and flat colour blocks, as rendered frames have
+  const int w = 64, h = 48;
+  Image img(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      img.set(x, y, {static_cast<std::uint8_t>(x * 4), static_cast<std::uint8_t>(y * 5), static_cast<std::uint8_t>(255 - x * 2)});
+  fill_rect(img, 8, 8, 16, 12, {240, 180, 40});
+  fill_rect(img, 40, 24, 16, 16, {20, 20, 30});
+  std::vector<std::uint8_t> ours;
+  to_yuv420p(img, ours);
+  REQUIRE(ours.size() == static_cast<size_t>(w * h * 3 / 2));
+  const std::string in = tmp_dir() + "/conv.rgb", out = tmp_dir() + "/conv.yuv";
+  {
+    std::ofstream f(in, std::ios::binary);
+    f.write(reinterpret_cast<const char*>(img.rgb.data()), static_cast<std::streamsize>(img.rgb.size()));
+  }
+  run("ffmpeg -hide_banner -loglevel error -y -f rawvideo -pix_fmt rgb24 -s 64x48 -i '" + in +
+      "' -pix_fmt yuv420p -f rawvideo '" + out + "'");
+  std::ifstream f(out, std::ios::binary);
+  const std::vector<std::uint8_t> theirs((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  REQUIRE(theirs.size() == ours.size());
+  // luma within 1 step of ffmpeg's everywhere. Chroma: ffmpeg's downsampling filter reaches past
+  // the 2x2 block, so at a sharp colour edge it differs from the block mean by up to a dozen
+  // steps; on average (and so in colour, away from edges) the two agree within a step.
+  int worst_y = 0, worst_c = 0;
+  double sum_c = 0;
+  const size_t ny = static_cast<size_t>(w * h);
+  for (size_t i = 0; i < ours.size(); ++i) {
+    const int d = std::abs(int(ours[i]) - int(theirs[i]));
+    if (i < ny) {
+      worst_y = std::max(worst_y, d);
+    } else {
+      worst_c = std::max(worst_c, d);
+      sum_c += d;
+    }
+  }
+  const double mean_c = sum_c / static_cast<double>(ours.size() - ny);
+  INFO("chroma: largest difference " << worst_c << ", mean " << mean_c);
+  CHECK(worst_y <= 1);
+  CHECK(mean_c <= 1.0);
+  CHECK(worst_c <= 16);
 }
