@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "sim/controller_c.h"
+#include "sim/ct_bridge.hpp"
 
 namespace cargotwin::sim {
 
@@ -70,17 +71,7 @@ class LibraryController final : public Controller, public Actor {
   const std::string& name() const override { return name_; }
   void on_message(const Message& m, Bus& bus) override {
     if (v2_) {
-      ct_message cm{};
-      cm.size = sizeof cm;
-      cm.t = m.t;
-      cm.seq = m.seq;
-      cm.type = static_cast<ct_msg_type>(m.type);
-      cm.id = m.id.c_str();
-      cm.from = m.from.c_str();
-      cm.to = m.to.c_str();
-      cm.payload = m.payload.c_str();
-      cm.receiver = name_.c_str();
-      cm.now = bus.now();
+      const ct_message cm = to_ct_message(m, name_, bus.now());
       v2_->on_message(self_, &cm, this, &LibraryController::send_v2);
     } else {
       v1_->on_message(self_, m.t, std::string(to_string(m.type)).c_str(), m.id.c_str(), m.from.c_str(), m.to.c_str(), m.payload.c_str());

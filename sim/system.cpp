@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "sim/ct_bridge.hpp"
 #include "sim/system_c.h"
 
 namespace cargotwin::sim {
@@ -67,17 +68,7 @@ class LibrarySystem final : public System {
   const std::vector<std::string>& actors() const override { return actors_; }
   double period_s() const override { return api_->period_s(self_); }
   void on_message(const Message& m, const std::string& receiver, double now, const SendFn& send) override {
-    ct_message cm{};
-    cm.size = sizeof cm;
-    cm.t = m.t;
-    cm.seq = m.seq;
-    cm.type = static_cast<ct_msg_type>(m.type);
-    cm.id = m.id.c_str();
-    cm.from = m.from.c_str();
-    cm.to = m.to.c_str();
-    cm.payload = m.payload.c_str();
-    cm.receiver = receiver.c_str();
-    cm.now = now;
+    const ct_message cm = to_ct_message(m, receiver, now);
     api_->on_message(self_, &cm, const_cast<SendFn*>(&send), &send_cb);
   }
   void tick(double t, const SendFn& send) override { api_->tick(self_, t, const_cast<SendFn*>(&send), &send_cb); }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "hold/layout.hpp"
+#include "hold/motion_layer.hpp"
 #include "robot/planner.hpp"
 
 using cargotwin::robot::apply_plan;
@@ -22,18 +23,8 @@ using cargotwin::robot::plan;
 
 namespace {
 
-// the tf25 grid from the built-in layout, built the way HoldWorld::grid() does
-GridMap tf25_grid() {
-  const auto L = cargotwin::hold::builtin_layout("tf25");
-  GridMap g;
-  g.cols = L.cols;
-  g.rows = L.rows;
-  g.cell_m = L.cell_m;
-  g.free.resize(static_cast<std::size_t>(g.cols * g.rows));
-  for (int y = 0; y < g.rows; ++y)
-    for (int x = 0; x < g.cols; ++x) g.free[static_cast<std::size_t>(y * g.cols + x)] = L.free({x, y});
-  return g;
-}
+// the tf25 grid from the built-in layout, as the motion layer builds it
+GridMap tf25_grid() { return cargotwin::hold::grid_of(cargotwin::hold::builtin_layout("tf25")); }
 
 // a grid from rows of '1' (free) and 'X' (obstacle)
 GridMap grid_of(const std::vector<std::string>& rows) {
