@@ -1,6 +1,6 @@
 // physics_bench: how fast the tf25 hold runs headless with the robot driving.
 //
-// The robot tours the places of SPEC.md §1 (IOPort, SLOT1, SLOT4, HOME, again and again) with
+// The robot tours the places of docs/SYSTEM.md, "The hold" (IOPort, SLOT1, SLOT4, HOME, again and again) with
 // moverobot and setdirection, the basicrobot ticking at 50 Hz and the world stepping at 240 Hz,
 // exactly as the engine drives them. Prints simulated and wall time, physics steps per second,
 // the real-time factor, and where the wall time went (physics steps vs controller ticks).

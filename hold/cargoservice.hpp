@@ -1,5 +1,5 @@
 #pragma once
-// cargoservice: the orchestrator that owns the hold's state (SPEC.md §2), as a bus actor "cargoservice".
+// cargoservice: the orchestrator that owns the hold's state (docs/SYSTEM.md, "The parts"), as a bus actor "cargoservice".
 //
 // inputs:
 //   request  load_product: product(PID)            from any client; the replies go back to msg.from

@@ -1,5 +1,5 @@
 #pragma once
-// gripper: the actor that runs the robot's container clamp (SPEC.md §2, "takes the container",
+// gripper: the actor that runs the robot's container clamp (docs/SYSTEM.md, "The parts", "takes the container",
 // "deposits the container into it").
 //
 // inputs : request take_container: take(WHERE)      from cargorobot

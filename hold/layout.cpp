@@ -288,7 +288,7 @@ json parse_json_text(const std::string& text, const std::string& file) {
 
 namespace {
 
-// the built-in tf25 layout: SCENARIO-FORMAT.md, "Layout" (also scenarios/layouts/tf25.json)
+// the built-in tf25 layout: docs/SCENARIO-FORMAT.md, "Layout" (also scenarios/layouts/tf25.json)
 const char* const k_tf25 = R"({
   "name": "tf25",
   "cell_m": 0.5,
@@ -434,7 +434,7 @@ struct LayoutParser {
       const auto& v = j["cell_m"];
       if (!v.is_number() || !(v.get<double>() > 0.0) || !(v.get<double>() <= 10.0))
         fail("/cell_m", "must be a number of metres > 0 and <= 10, got " + describe_json(v));
-      // one cell is the size of the robot (SPEC.md §1): it turns in place inside its cell
+      // one cell is the size of the robot (docs/SYSTEM.md, "The hold"): it turns in place inside its cell
       if (v.get<double>() < min_cell_m()) {
         char d[32];
         std::snprintf(d, sizeof d, "%.2f", min_cell_m());

@@ -1,5 +1,5 @@
 #pragma once
-// basicrobot: the robot's motion layer, with the original message set (SPEC.md §2).
+// basicrobot: the robot's motion layer, with the original message set (docs/SYSTEM.md, "The parts").
 //
 // inputs (messages, to actor "basicrobot"):
 //   request  moverobot: moverobot(X,Y)   -> reply moverobotdone: moverobotdone(ok)  (as the running basicrobot24 sends it)

@@ -369,7 +369,7 @@ struct Run::Impl {
     }
   }
 
-  // invariants (SPEC.md §5), checked at every physics step
+  // invariants (docs/SYSTEM.md, "The invariants"), checked at every physics step
   void violate(double t, const std::string& what) {
     if (++violation_count[what.substr(0, what.find(':'))] <= 3) res.record.violations.push_back({tr6(t), what});
   }

@@ -521,7 +521,7 @@ struct ScenarioParser : Checker {
     };
     switch (d.kind) {
       case ActionKind::request_load:
-        // a PID is an integer > 0 (SPEC.md §2); one unknown to productservice is how unknown_product is tested
+        // a PID is an integer > 0 (docs/SYSTEM.md, "The parts"); one unknown to productservice is how unknown_product is tested
         d.pid = static_cast<int>(integer(need(a, "pid", p, "the product to load"), p + "/pid", 1, INT_MAX));
         break;
       case ActionKind::deliver_container:

@@ -1,5 +1,5 @@
 #pragma once
-// A scenario (SCENARIO-FORMAT.md, "Scenario") parsed into plain *Def structs with defaults, the way
+// A scenario (docs/SCENARIO-FORMAT.md, "Scenario") parsed into plain *Def structs with defaults, the way
 // MuJoCo keeps a read-only model apart from the state that changes while it runs.
 //
 // inputs : a JSON document, or the path of a scenario file. Paths inside it (a layout file, a
@@ -50,7 +50,7 @@ struct ConfigParam {
 };
 const std::vector<ConfigParam>& config_params();
 
-// a product of productservice's catalog (SPEC.md §2)
+// a product of productservice's catalog (docs/SYSTEM.md, "The parts")
 struct ProductDef {
   int pid = 0;         // productId, > 0
   std::string name;
@@ -187,7 +187,7 @@ std::vector<ProductDef> load_products_file(const std::string& path);
 std::vector<ProductDef> parse_products_text(const std::string& text, const std::string& file);
 
 // message ids that `on`, `message`, `robot_halts.after/until` may name: every id the actors log
-// (SPEC.md §2, §4). A new message id of an actor must be added here too.
+// (docs/SYSTEM.md, "The parts", and docs/PROTOCOLS.md). A new message id of an actor must be added here too.
 const std::vector<std::string>& known_message_ids();
 
 // the keys the parser accepts, by place: "scenario", "config", "product", "products_file",

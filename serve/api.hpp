@@ -9,7 +9,7 @@
 //   GET  /api/events              server-sent events: "snapshot" (the whole state) first, then "update"s
 //   GET  /api/camera.jpg          the latest rendered camera frame (JPEG; 503 before the first)
 //   POST /api/speed   {"speed": 0 | 1 | 5 | 20}       0 = paused
-//   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (SCENARIO-FORMAT.md)
+//   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (docs/SCENARIO-FORMAT.md)
 //   POST /api/reset   {} or no body                  back to the scenario's start
 //   POST /api/whatif  {"action": {"do": ..., parameters}, "n": 1..8, "delay": [LO, HI], "horizon_s": H}
 //                     fork n headless what-ifs from now (serve/whatif.hpp); GET /api/whatif: their verdicts

@@ -9,7 +9,7 @@
 
 namespace cargotwin::hold::testing {
 
-// tf25 as SPEC.md §1 draws it. The slots are listed out of name order on purpose: assignment must
+// tf25 as docs/SYSTEM.md, "The hold" draws it. The slots are listed out of name order on purpose: assignment must
 // follow the names, not the file.
 inline LayoutDef tf25_by_hand() {
   LayoutDef L;

@@ -29,7 +29,7 @@ struct Place {
   int x, y;
   Dir facing;
 };
-// the tour of test 1: IOPort, SLOT1, SLOT4, HOME (SPEC.md §1)
+// the tour of test 1: IOPort, SLOT1, SLOT4, HOME (docs/SYSTEM.md, "The hold")
 const Place tour[] = {{"IOPort", 0, 4, Dir::down}, {"SLOT1", 1, 1, Dir::right}, {"SLOT4", 4, 3, Dir::left}, {"HOME", 0, 0, Dir::down}};
 
 // watches the invariants at every physics step: the chassis centre stays in free cells, and the
