@@ -16,6 +16,7 @@
 #include <thread>
 #include <sstream>
 
+#include "qaksys/command.hpp"
 #include "scenarios/batch.hpp"
 #include "scenarios/media.hpp"
 #include "scenarios/runner.hpp"
@@ -305,6 +306,10 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   auto* validate = app.add_subcommand("validate", "check scenario files without running them");
   validate->add_option("paths", vpaths, "scenario files or folders")->required();
 
+  // the reference external system (qaksys/): the built-in cargo logic as a QAK context of its own
+  qaksys::Command qak_system;
+  auto* qak = qak_system.add(app);
+
   // subcommands of the folders above this one (serve)
   std::vector<CLI::App*> extra_apps;
   for (const auto& e : extra) extra_apps.push_back(e.add(app));
@@ -319,6 +324,7 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
     if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, system, quiet, ma, wall_limit, wa);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
+    if (qak->parsed()) return qak_system.run();
     for (std::size_t i = 0; i < extra.size(); ++i)
       if (extra_apps[i]->parsed()) return extra[i].run();
     if (batch->parsed()) {

@@ -24,11 +24,12 @@ export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update
 # the main job. Everything `cmake -S . -B build` requires to configure is here, the test framework
 # included (catch2: headers only, small), so that the same build folder later serves the tests too;
-# cpp-httplib (headers only) is for `cargotwin serve`, which is part of the cargotwin program.
+# cpp-httplib (headers only) is for `cargotwin serve`, which is part of the cargotwin program;
+# libmosquitto-dev is the MQTT client of the QAK wire (wire/mqtt.hpp, part of the cargotwin program).
 $SUDO apt-get install -y --no-install-recommends \
   build-essential cmake pkg-config \
   libbullet-dev libeigen3-dev libosmesa6-dev \
-  nlohmann-json3-dev catch2 libcli11-dev libstb-dev libpng-dev libcpp-httplib-dev libboost-dev \
+  nlohmann-json3-dev catch2 libcli11-dev libstb-dev libpng-dev libcpp-httplib-dev libboost-dev libmosquitto-dev \
   ffmpeg fonts-dejavu-core ca-certificates
 [[ $TESTS == 1 ]] || exit 0
 
@@ -45,6 +46,8 @@ command -v npm > /dev/null || $SUDO apt-get install -y --no-install-recommends n
 $SUDO apt-get install -y --no-install-recommends clang-14 libclang-rt-14-dev llvm-14
 # the QAK wire's second, independent client (tests/wire/basicrobot_client.py): python3, standard library only
 $SUDO apt-get install -y --no-install-recommends python3
+# the MQTT tests (tests/wire/mqtt_test.cpp, qaksys/e2e-mqtt) start a real broker: Debian's mosquitto
+$SUDO apt-get install -y --no-install-recommends mosquitto
 # for the benchmarks: MuJoCo, the peer engine of bench/twin_bench, and valgrind (callgrind) for
 # bench/run.sh
 $SUDO apt-get install -y --no-install-recommends libmujoco-dev valgrind

@@ -1,18 +1,19 @@
 # The folders' layering: each folder includes only itself and the folders below it
 #   sim <- robot <- hold <- wenv <- scenarios,  sim <- render <- scenarios,  scenarios <- serve <- app,
-#   sim <- wire (the QAK wire)
+#   sim <- wire (the QAK wire),  hold + wire <- qaksys (the reference external system) <- scenarios
 # (cmake -P, from CTest; SOURCE_DIR = the repository). Fails naming every include that goes up.
 set(allowed_sim sim)
 set(allowed_robot sim robot)
 set(allowed_hold sim robot hold)
 set(allowed_wire sim wire)
 set(allowed_wenv sim robot hold wenv)
+set(allowed_qaksys sim robot hold wire qaksys)
 set(allowed_render sim render)
-set(allowed_scenarios sim robot hold wenv wire render scenarios)
-set(allowed_serve sim robot hold wenv wire render scenarios serve)
-set(allowed_app sim robot hold wenv wire render scenarios serve app)
+set(allowed_scenarios sim robot hold wenv wire qaksys render scenarios)
+set(allowed_serve sim robot hold wenv wire qaksys render scenarios serve)
+set(allowed_app sim robot hold wenv wire qaksys render scenarios serve app)
 get_filename_component(SOURCE_DIR "${SOURCE_DIR}" ABSOLUTE)
-set(folders sim wire robot hold wenv render scenarios serve app)
+set(folders sim wire robot hold wenv qaksys render scenarios serve app)
 set(bad "")
 set(checked 0)
 foreach(f ${folders})

@@ -3,12 +3,13 @@
 // (tests/wire/basicrobot_client.py). Not the twin: no physics; the physical robot is plugged in by
 // the scenario runner (docs/QAK-WIRE.md, "what is implemented").
 //
-// usage: wire_basicrobot_demo [--host H] [--port P] [--seconds S]
+// usage: wire_basicrobot_demo [--host H] [--port P] [--seconds S] [--map ROW,ROW,...]
 //   prints "listening on H:PORT" on stdout once it accepts connections (port 0: a free one), then
 //   serves until stdin closes, SIGTERM/SIGINT, or S seconds (default 120) have passed.
 //   stderr: one line per wire_error / note, and every line in and out (the conversation).
-// map: 6 columns x 5 rows, an obstacle at (3,1); the robot starts at (0,0) facing DOWN; a turn
-// takes 0.3 s, a cell the engage's step time.
+// map: 6 columns x 5 rows, an obstacle at (3,1), or --map's rows (a layout's map: X an obstacle,
+// anything else free; the reference system's test uses tf25's); the robot starts at (0,0) facing
+// DOWN; a turn takes 0.3 s, a cell the engage's step time.
 #include <poll.h>
 #include <signal.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include <cstring>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "tests/wire/fake_motion.hpp"
 #include "wire/basicrobot24.hpp"
@@ -37,13 +39,20 @@ int main(int argc, char** argv) {
   std::string host = "127.0.0.1";
   int port = 0;
   double seconds = 120;
+  std::vector<std::string> rows;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 < argc && a == "--host") host = argv[++i];
     else if (i + 1 < argc && a == "--port") port = std::atoi(argv[++i]);
     else if (i + 1 < argc && a == "--seconds") seconds = std::atof(argv[++i]);
+    else if (i + 1 < argc && a == "--map") {
+      std::string m = argv[++i], row;
+      for (std::size_t k = 0; k <= m.size(); ++k)
+        if (k == m.size() || m[k] == ',') rows.push_back(row), row.clear();
+        else row += m[k];
+    }
     else {
-      std::cerr << "wire_basicrobot_demo: unknown argument '" << a << "'; usage: wire_basicrobot_demo [--host H] [--port P] [--seconds S]\n";
+      std::cerr << "wire_basicrobot_demo: unknown argument '" << a << "'; usage: wire_basicrobot_demo [--host H] [--port P] [--seconds S] [--map ROW,ROW,...]\n";
       return 2;
     }
   }
@@ -61,7 +70,21 @@ int main(int argc, char** argv) {
     std::cerr << "wire_basicrobot_demo: " << e.what() << "\n";
     return 2;
   }
-  testing::FakeMotion motion(testing::make_map(6, 5, {{3, 1}}));
+  robot::GridMap map = testing::make_map(6, 5, {{3, 1}});
+  if (!rows.empty()) {
+    std::vector<robot::GridCell> obstacles;
+    for (std::size_t y = 0; y < rows.size(); ++y) {
+      if (rows[y].size() != rows[0].size() || rows[0].empty()) {
+        std::cerr << "wire_basicrobot_demo: --map: row " << y << " has " << rows[y].size() << " cells, row 0 has " << rows[0].size()
+                  << "; every row must have the same number (> 0)\n";
+        return 2;
+      }
+      for (std::size_t x = 0; x < rows[y].size(); ++x)
+        if (rows[y][x] == 'X') obstacles.push_back({static_cast<int>(x), static_cast<int>(y)});
+    }
+    map = testing::make_map(static_cast<int>(rows[0].size()), static_cast<int>(rows.size()), obstacles);
+  }
+  testing::FakeMotion motion(map);
   BasicRobot24 br(motion);
   const ContextActors ctx("ctxbasicrobot", {"basicrobot"});
   std::cout << "listening on " << host << ":" << net.port(li) << std::endl;
