@@ -2,7 +2,10 @@
 
 #include <mosquitto.h>
 
+#include <atomic>
+#include <chrono>
 #include <mutex>
+#include <thread>
 #include <utility>
 
 namespace cargotwin::wire {
@@ -19,6 +22,11 @@ struct Mqtt::Impl {
   std::vector<std::string> notes;
   bool up = false;
   int acks_wanted = 0, acks = 0;
+  // until the first connection: libmosquitto's network thread retries a lost connection, but not a
+  // first connect that failed (a broker not up yet), so that one is retried here
+  std::thread first;
+  std::atomic<bool> stopping{false};
+  bool loop_started = false;
 
   static void on_connect(mosquitto* m, void* self, int rc) {
     auto* s = static_cast<Impl*>(self);
@@ -64,24 +72,44 @@ Mqtt::Mqtt(const std::string& host, int port, const std::string& client_id, std:
   mosquitto_subscribe_callback_set(impl_->m, &Impl::on_subscribe);
   mosquitto_message_callback_set(impl_->m, &Impl::on_message);
   mosquitto_reconnect_delay_set(impl_->m, 1, 1, false);
-  int rc = mosquitto_connect_async(impl_->m, host.c_str(), port, 30);
-  // a broker not up yet is retried by the network thread; anything else is a mistake in host:port
-  if (rc != MOSQ_ERR_SUCCESS && rc != MOSQ_ERR_ERRNO) {
-    const std::string why = mosquitto_strerror(rc);
+  // a host name that does not resolve is a mistake in the options, not a broker that is down
+  int rc = mosquitto_connect(impl_->m, host.c_str(), port, 30);
+  if (rc == MOSQ_ERR_EAI || rc == MOSQ_ERR_INVAL) {
+    const std::string why = rc == MOSQ_ERR_EAI ? "the host name does not resolve" : mosquitto_strerror(rc);
     mosquitto_destroy(impl_->m);
     throw MqttError("MQTT: cannot connect to " + host + ":" + std::to_string(port) + ": " + why);
   }
-  if (rc == MOSQ_ERR_ERRNO) impl_->notes.push_back("the MQTT broker at " + host + ":" + std::to_string(port) + " is not reachable yet; retrying every second");
-  rc = mosquitto_loop_start(impl_->m);
-  if (rc != MOSQ_ERR_SUCCESS) {
-    mosquitto_destroy(impl_->m);
-    throw MqttError(std::string("MQTT: cannot start the network thread: ") + mosquitto_strerror(rc));
+  if (rc == MOSQ_ERR_SUCCESS) {
+    rc = mosquitto_loop_start(impl_->m);
+    if (rc != MOSQ_ERR_SUCCESS) {
+      mosquitto_destroy(impl_->m);
+      throw MqttError(std::string("MQTT: cannot start the network thread: ") + mosquitto_strerror(rc));
+    }
+    impl_->loop_started = true;
+    return;
   }
+  impl_->notes.push_back("the MQTT broker at " + host + ":" + std::to_string(port) + " is not reachable yet; retrying every second");
+  Impl* self = impl_.get();
+  impl_->first = std::thread([self, host, port] {
+    while (!self->stopping.load()) {
+      for (int i = 0; i < 20 && !self->stopping.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (self->stopping.load()) return;
+      if (mosquitto_connect(self->m, host.c_str(), port, 30) == MOSQ_ERR_SUCCESS) {
+        if (mosquitto_loop_start(self->m) == MOSQ_ERR_SUCCESS) {
+          std::lock_guard lk(self->mu);
+          self->loop_started = true;
+        }
+        return;
+      }
+    }
+  });
 }
 
 Mqtt::~Mqtt() {
+  impl_->stopping.store(true);
+  if (impl_->first.joinable()) impl_->first.join();
   mosquitto_disconnect(impl_->m);
-  mosquitto_loop_stop(impl_->m, true);
+  if (impl_->loop_started) mosquitto_loop_stop(impl_->m, true);
   mosquitto_destroy(impl_->m);
 }
 

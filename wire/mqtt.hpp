@@ -9,10 +9,11 @@
 // outputs: an inbox of received (topic, line) pairs, drained by the caller's loop (drain()); a
 //          payload that is not one line of printable text is delivered as it is: the caller parses
 //          it like any wire line (wire/qak.hpp) and logs what does not parse.
-// errors : the constructor throws MqttError when libmosquitto cannot even start (bad host name,
-//          no memory); a broker that is down is not an error: the client retries every second and
-//          re-subscribes when it is back. Lines published while it is down are queued by
-//          libmosquitto (QoS 1) and go out on reconnect.
+// errors : the constructor throws MqttError when libmosquitto cannot even start (a host name that
+//          does not resolve, no memory); a broker that is down is not an error: the client retries
+//          every second (the first connect here, later ones in libmosquitto's thread) and subscribes
+//          again each time it is back. A publish while it is down is refused (false: the caller
+//          logs the line) or kept by libmosquitto (QoS 1) until it is back.
 #include <memory>
 #include <stdexcept>
 #include <string>
