@@ -52,7 +52,10 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
     w.pos = {x + std::sin(yaw) * ly, y - std::cos(yaw) * ly, p.wheel_radius_m};
     w.yaw = yaw;
     w.friction = p.wheel_friction;
-    w.friction_anchor = false;  // a rolling tyre: anchored only while the brake holds it (physics_step)
+    // no friction anchor, braked or not: an anchored point stays where the brake closed while the
+    // sphere rolls on under the braked robot's pitch; a second point joins it, the two fight, and
+    // when the old one is dropped the strain kicks the chassis (1-3 cm/s, seen in the manifold's impulses)
+    w.friction_anchor = false;
     wheels_[i] = world.add_body(w);
     world.add_hinge(chassis_, wheels_[i], {0, side * p.wheel_half_track_m, p.wheel_radius_m}, {0, 0, 0}, {0, 1, 0}, {0, 1, 0});
   }
@@ -91,10 +94,31 @@ double DriveLaw::torque(const RobotParams& p, int i, double w, const sim::Comman
   return t;
 }
 
-void Robot::physics_step(const sim::Commands& cmd) {
+void Robot::caster_forces() {
   for (int i = 0; i < 2; ++i) {
-    // a braked tyre keeps its contact's anchor (it does not creep); a rolling one does not
-    if (drive_.braking[i] != cmd.brake) world_.set_friction_anchor(wheels_[i], cmd.brake);
+    const double x = i == 0 ? p_.caster_offset_m : -p_.caster_offset_m;
+    // the ball's centre at the ride height, on the chassis; the ball itself stays on the floor, so
+    // the spring's compression grows as that point sinks below the ball's radius
+    const sim::Vec3 c = world_.to_world(chassis_, {x, 0, p_.caster_radius_m});
+    const sim::Vec3 v = world_.point_velocity(chassis_, {x, 0, p_.caster_radius_m});
+    const double squeeze = p_.caster_preload_n / p_.caster_spring_n_per_m + p_.caster_radius_m - c[2];
+    double n = 0;
+    // the damper's force grows with the squeeze up to the preload's (as in a Hunt-Crossley contact):
+    // a landing caster takes load smoothly instead of the damper's full force in one step
+    const double ramp = std::min(1.0, squeeze * p_.caster_spring_n_per_m / p_.caster_preload_n);
+    if (squeeze > 0) n = std::max(0.0, p_.caster_spring_n_per_m * squeeze - p_.caster_damping_n_s_per_m * ramp * v[2]);
+    caster_load_[i] = n;
+    if (n <= 0) continue;
+    const double vh = std::hypot(v[0], v[1]);
+    const double f = p_.caster_friction * n / std::max(vh, p_.caster_roll_ramp_m_s);
+    // the floor pushes up under the ball and resists its rolling, at the contact point
+    world_.apply_force(chassis_, {-f * v[0], -f * v[1], n}, {x, 0, 0});
+  }
+}
+
+void Robot::physics_step(const sim::Commands& cmd) {
+  caster_forces();
+  for (int i = 0; i < 2; ++i) {
     const double t = drive_.torque(p_, i, wheel_speed(i), cmd, world_.dt(), torque_scale_[i]);
     torque_[i] = t;
     // forward torque = about +y on the wheel, the reaction about -y on the chassis
@@ -147,6 +171,7 @@ RobotTruth Robot::truth() const {
     t.wheel_torque_nm[i] = torque_[i];
   }
   t.tilt_rad = std::acos(std::clamp(pose.up[2], -1.0, 1.0));
+  for (int i = 0; i < 2; ++i) t.caster_load_n[i] = caster_load_[i];
   return t;
 }
 

@@ -27,6 +27,7 @@ struct RobotTruth {
   double wheel_rad_s[2] = {0, 0};        // wheel speeds relative to the chassis, forward positive
   double wheel_torque_nm[2] = {0, 0};    // last applied motor torque
   double tilt_rad = 0;                   // angle between the chassis z axis and vertical
+  double caster_load_n[2] = {0, 0};      // front, back: the sprung casters' last floor force
 };
 
 // The two wheels' motor drives and holding brakes as a law, with no world in it: from a wheel's
@@ -66,12 +67,14 @@ class Robot {
 
  private:
   double wheel_speed(int i) const;  // relative to the chassis, forward positive, rad/s
+  void caster_forces();             // the sprung casters' spring-damper and rolling resistance
   sim::World& world_;
   RobotParams p_;
   sim::BodyId chassis_;
   sim::BodyId wheels_[2];
   DriveLaw drive_;
   double torque_[2] = {0, 0};
+  double caster_load_[2] = {0, 0};
   double torque_scale_[2] = {1, 1};
   double next_fix_t_ = 0;
   std::mt19937_64 rng_;

@@ -25,12 +25,41 @@ struct RobotParams {
   double wheel_mass_kg = 10;
   double rotor_inertia_kgm2 = 0.25;   // the motor's rotor seen through its gearbox, added about the axle
   double wheel_friction = 1.0;        // combined with the floor's friction by product
-  // casters: frictionless ball transfer units front and back
+  // casters: ball transfer units front and back, each on a sprung mount (a caster with a
+  // preloaded spring and a damper, as sprung AGV casters are built), so the robot stands on four
+  // contacts at any payload. The drive wheels stay on rigid axles: they set the ride height, and the
+  // casters' springs only hold pitch, which an unsprung caster 3 mm above the floor let a top-heavy
+  // (loaded) robot rock in: it fell onto a caster and off it again during a halt (1-2.5 cm/s kicks).
+  // The caster ball is massless: its spring-damper force on the chassis is computed each step
+  // (Robot::physics_step) against the hold's flat floor (z = 0), like a ray-cast wheel; a stiff spring
+  // on a light body inside the solver rang (session 4's sprung axles).
   double caster_radius_m = 0.025;
   double caster_offset_m = 0.15;      // along x, front and back
   double caster_friction = 0.02;      // ball transfer units: a little rolling resistance
-  double caster_lift_m = 0.003;       // casters ride just above the floor: the drive wheels carry the
-                                      // weight (traction) and the casters only catch a pitch
+  // preload: each caster presses on the floor with this at the ride height, empty or loaded; the
+  // empty robot's 1373 N then leaves 2 x 437 N on the drive wheels, whose grip 0.8 x 437 = 349 N stays
+  // above the motor's stall force (20 N*m / 0.075 m = 267 N): a full-torque start does not spin them
+  double caster_preload_n = 250;
+  // stiffness: pitch about the axle is held by 2 k L^2 = 54 kN*m/rad (L = caster_offset_m); a
+  // 500 kg container's centre 0.295 m above the axle tips it with m g h = 1.45 kN*m/rad. A softer
+  // mount (300-600 N/mm) stored the stop's pitch and gave it back as a roll of the braked robot at
+  // 1-3 cm/s (the wheels turn with the chassis); at 1200 N/mm a 1 m/s^2 stop at 500 kg (185 N*m)
+  // pitches it 3.5 mrad, 0.5 mm at a caster. Explicit at 240 Hz: the empty chassis' pitch
+  // (3.5 kg*m^2) at 124 rad/s is 0.52 rad a step
+  double caster_spring_n_per_m = 1.2e6;
+  // damping: the empty robot's pitch at a damping ratio of 0.78 (2 c L^2 = 675 N*m*s/rad against
+  // 2 sqrt(K I) = 870), the loaded one's (51 kg*m^2) at 0.2; explicit, c dt / I = 0.8 (< 1: no
+  // step-to-step sign flip)
+  double caster_damping_n_s_per_m = 15000;
+  // the bump stop: the caster's housing (the rigid sphere of the caster's radius) this far above the
+  // floor at the ride height, as before the suspension; it carries load only past the spring's
+  // travel (a heavy container at the deck's edge during a gripper stroke). 5 mm let the deck's edge
+  // dip below the slot's roller bed (6 mm lower) and jam a 460 kg release
+  double caster_lift_m = 0.003;
+  // the ball's rolling resistance (caster_friction x load) is Coulomb, opposing the contact's
+  // velocity, with a linear ramp below this speed (a force computed outside the solver has no
+  // sticking state; the ramp keeps it from flipping sign every step at rest)
+  double caster_roll_ramp_m_s = 0.01;
   // motors: torque limit at stall, falling linearly to zero at no-load speed (motoring quadrant);
   // braking may use the full stall torque at any speed
   double motor_stall_torque_nm = 20;
