@@ -43,6 +43,18 @@ std::string AutoHandling::pose_here() const {
   return "";
 }
 
+bool AutoHandling::pending() const {
+  const std::string here = pose_here();
+  if (here.empty() || !armed_) return false;
+  const auto g = w_.gripper_state();
+  const bool aboard = w_.carrying();
+  if (here == "ioport") return w_.container_at_ioport() >= 0 && !aboard && (g == sim::GripperState::empty || g == sim::GripperState::failed);
+  if (!aboard) return false;
+  for (const auto& k : w_.containers())
+    if (k.present && w_.place(k).where == ContainerPlace::in_slot && w_.place(k).slot_name == here) return false;
+  return true;
+}
+
 void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus& bus) {
   const auto tr = w_.robot().truth();
   const bool rest = robot_idle && tr.speed_mps < cfg_.rest_speed_m_s && std::abs(tr.omega_rad_s) < cfg_.rest_omega_rad_s;

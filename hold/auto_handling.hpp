@@ -38,6 +38,10 @@ class AutoHandling {
   // runs no move and has none waiting. Logs what it does on the bus as auto_take / auto_release.
   void step(double t, bool robot_idle, sim::Commands& out, sim::Bus& bus);
   bool busy() const;  // a take or release stroke is in progress
+  // the robot is at a handling pose where the clamp will act once it has rested (a container to
+  // take, or one aboard and the bay empty), and it has not acted there yet: whoever reports the end
+  // of the move that brought it there waits for the stroke (the QAK wire's moverobotdone)
+  bool pending() const;
   // the handling pose the robot is at now ("ioport", a slot's name), or "" (for the state and tests)
   std::string pose_here() const;
 

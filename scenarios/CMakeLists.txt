@@ -5,5 +5,5 @@ configure_file(default_day.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_day.cpp @O
 
 cargotwin_library(scenarios)
 target_sources(cargotwin_scenarios PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/default_day.cpp)
-target_link_libraries(cargotwin_scenarios PUBLIC cargotwin::hold cargotwin::render cargotwin::wenv CLI11::CLI11)
+target_link_libraries(cargotwin_scenarios PUBLIC cargotwin::hold cargotwin::render cargotwin::wenv cargotwin::qakenv CLI11::CLI11)
 target_compile_definitions(cargotwin_scenarios PUBLIC CARGOTWIN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +22,8 @@
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
 #include "scenarios/sweep.hpp"
+#include "qakenv/qak_env.hpp"
+#include "wire/net.hpp"
 #include "wenv/endpoint.hpp"
 #include "wenv/hold_env.hpp"
 
@@ -83,19 +86,103 @@ RunResult run_wenv(const ScenarioDef& sc, RunOptions opt, wenv::Endpoint& ep, co
 }
 // --- end of `run --wenv` ---
 
+// --- `run --system qak:HOST:PORT` (docs/QAK-WIRE.md §8): an external QAK system under test ---
+struct QakArgs {
+  std::string listen_host = "127.0.0.1";
+  int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port (printed)
+  std::vector<std::string> sonar_to;
+  std::string handling;  // "" = the scenario's (default auto)
+  double speed = 1.0;    // > 1 only for tests whose system's timers tolerate it
+};
+
+// the run with the wire's environment; simulated time paced to wall time (x speed) here, by the
+// run's owner, and its lag behind the wall clock recorded (report: pacing.max_lag_ms)
+RunResult run_qak(const ScenarioDef& sc, RunOptions opt, const qakenv::QakConfig& cfg, double speed) {
+  qakenv::QakEnvironment env(cfg);
+  for (const auto& [name, port] : env.listening()) std::printf("cargotwin: qak: listening %s %s:%d\n", name.c_str(), cfg.listen_host.c_str(), port);
+  std::printf("cargotwin: qak: the test actor connects to %s:%d (actor %s), handling %s\n", cfg.system.host.c_str(), cfg.system.port,
+              cfg.cargoservice.c_str(), qakenv::to_string(cfg.handling));
+  std::fflush(stdout);
+  opt.system_factory = [&env](const hold::HoldWorld& w) { return env.make_system(w); };
+  opt.wheel_controller = [&env](const hold::HoldWorld& w) { return env.make_controller(w); };
+  double max_lag = 0, max_lag_t = 0;
+  RunResult r;
+  {
+    Run run(sc, opt);
+    const auto wall0 = std::chrono::steady_clock::now();
+    while (run.step()) {
+      const auto due = wall0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(run.time() / speed));
+      const auto now = std::chrono::steady_clock::now();
+      if (now < due) std::this_thread::sleep_until(due);
+      else if (const double lag = std::chrono::duration<double>(now - due).count(); lag > max_lag) {
+        max_lag = lag;
+        max_lag_t = run.time();
+      }
+    }
+    r = run.finish();
+  }
+  for (auto& [t, j] : env.take_events()) r.record.outer_log.emplace_back(t, j.dump());
+  r.extra["qak"] = env.summary();
+  r.extra["pacing"] = {{"speed", speed}, {"max_lag_ms", std::round(max_lag * 1e4) / 10}, {"max_lag_at_s", std::round(max_lag_t * 1e3) / 1e3}};
+  if (max_lag > 0.05)
+    r.warnings.push_back("pacing: simulated time fell " + std::to_string(static_cast<int>(max_lag * 1000)) + " ms behind the wall clock (at t=" +
+                         std::to_string(max_lag_t) + " s); more than 50 ms: the system under test saw the hold late");
+  return r;
+}
+
+// the qak configuration from --system qak:HOST:PORT or the scenario's "system", and the options;
+// "" when there is none, else the error text
+std::string qak_config(const ScenarioDef& sc, const std::string& system, const QakArgs& qa, qakenv::QakConfig& cfg, bool& on) {
+  try {
+    on = qakenv::from_scenario(sc.raw, cfg);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  std::string why;
+  if (system.rfind("qak:", 0) == 0) {
+    const auto hp = qakenv::parse_host_port(system.substr(4), why);
+    if (!hp) return "--system " + system + ": " + why;
+    cfg.system = *hp;
+    on = true;
+  }
+  if (!on) return "";
+  cfg.listen_host = qa.listen_host;
+  cfg.port_basicrobot = qa.port_basicrobot;
+  cfg.port_productservice = qa.port_productservice;
+  cfg.port_devices = qa.port_devices;
+  for (const auto& s : qa.sonar_to) {
+    const auto hp = qakenv::parse_host_port(s, why);
+    if (!hp) return "--sonar-to " + s + ": " + why;
+    cfg.sonar_to.push_back(*hp);
+  }
+  if (!qa.handling.empty()) cfg.handling = qa.handling == "commanded" ? qakenv::Handling::commanded : qakenv::Handling::automatic;
+  return "";
+}
+// --- end of `run --system qak:` ---
+
 int do_run(const std::string& file, const std::string& out_arg, std::optional<std::uint64_t> seed, bool video, bool snapshots,
            const std::string& controller, const std::string& system, bool quiet, const MediaArgs& ma, double wall_limit_s,
-           const WenvArgs& wa = {}) {
+           const WenvArgs& wa = {}, const QakArgs& qa = {}) {
   const auto loaded = load_or_say(file);
   if (!loaded) return 2;
   ScenarioDef sc = *loaded;
   // a WEnv client decides when it is over: no idle stop (the robot at HOME with nothing to do)
   if (wa.on) sc.stop_when_idle = false;
   const std::string out = out_arg.empty() ? (fs::path("out") / sc.name).string() : out_arg;
+  qakenv::QakConfig qcfg;
+  bool qak = false;
+  if (const std::string e = qak_config(sc, system, qa, qcfg, qak); !e.empty()) {
+    std::cerr << "cargotwin: invalid input: " << e << "\n";
+    return 2;
+  }
+  if (qak && (wa.on || !controller.empty())) {
+    std::cerr << "cargotwin: invalid input: a qak system drives the twin's own motion layer; --wenv and --controller do not go with it\n";
+    return 2;
+  }
   RunOptions opt;
   opt.seed = seed;
   opt.controller_path = controller;
-  opt.system_path = system;
+  opt.system_path = qak ? "" : system;
   opt.progress = !quiet;
   opt.interrupt = &g_interrupt;
   opt.wall_limit_s = wall_limit_s;
@@ -144,6 +231,13 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
         return 3;
       }
       r = run_wenv(sc, opt, ep, link);
+    } else if (qak) {
+      try {
+        r = run_qak(sc, opt, qcfg, qa.speed);
+      } catch (const wire::NetError& e) {
+        std::cerr << "cargotwin: " << e.what() << "\n";
+        return 3;
+      }
     } else {
       r = run_scenario(sc, opt);
     }
@@ -241,7 +335,7 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   run->add_flag("--video", video, "write video.mp4");
   run->add_flag("--snapshots", snapshots, "write snapshots/*.png at every message that changes the hold");
   run->add_option("--controller", controller, "a wheel-level plug-in (.so, sim/controller_c.h) instead of the built-in motion layer");
-  run->add_option("--system", system, "a cargo-level plug-in (.so, sim/system_c.h): the system under test instead of the built-in cargo logic");
+  run->add_option("--system", system, "a cargo-level plug-in (.so, sim/system_c.h), or qak:HOST:PORT (an external QAK system's context, docs/QAK-WIRE.md): the system under test instead of the built-in cargo logic");
   run->add_flag("-q,--quiet", quiet, "no progress and no summary");
   MediaArgs ma;
   run->add_option("--fps", ma.fps, "video frames per simulated second (default 30)");
@@ -255,6 +349,16 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   run->add_option("--wenv-host", wa.host, "address the WEnv endpoint listens on (default 127.0.0.1)");
   run->add_option("--wenv-ws-port", wa.ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
   run->add_option("--wenv-http-port", wa.http_port, "WEnv HTTP port (default 8090; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
+
+  QakArgs qa;
+  run->add_option("--qak-listen", qa.listen_host, "with a qak: system: the address the twin's contexts listen on (default 127.0.0.1)");
+  run->add_option("--port-basicrobot", qa.port_basicrobot, "with a qak: system: the basicrobot24 context's port (default 8020; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
+  run->add_option("--port-productservice", qa.port_productservice, "with a qak: system: the productservice context's port (default 8111; 0 = any, printed)")->check(CLI::Range(0, 65535));
+  run->add_option("--port-devices", qa.port_devices, "with a qak: system: the sonar+LED context's port (default 8128; 0 = any, printed)")->check(CLI::Range(0, 65535));
+  run->add_option("--sonar-to", qa.sonar_to, "with a qak: system: one more context HOST:PORT the sonar's events go to (repeatable)");
+  run->add_option("--handling", qa.handling, "with a qak: system: auto | commanded (default: the scenario's, else auto)")->check(CLI::IsMember({"auto", "commanded"}));
+  run->add_option("--speed", qa.speed, "with a qak: system: simulated seconds per wall second (default 1; more only for a system whose timers tolerate it, e.g. tests)")
+      ->check(CLI::Range(0.1, 50.0));
 
   std::string snap_file, snap_png, snap_camera = "overview", snap_size = "1280x720";
   double snap_at = 0;
@@ -316,7 +420,7 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
     return rc == 0 ? 0 : 2;
   }
   try {
-    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, system, quiet, ma, wall_limit, wa);
+    if (run->parsed()) return do_run(file, out, seed, video, snapshots, controller, system, quiet, ma, wall_limit, wa, qa);
     if (snap->parsed()) return do_snapshot(snap_file, snap_at, snap_camera, snap_size, snap_png, seed);
     if (validate->parsed()) return do_validate(vpaths);
     for (std::size_t i = 0; i < extra.size(); ++i)

@@ -5,6 +5,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sim/bus.hpp"
@@ -79,6 +80,9 @@ struct RunRecord {
   std::vector<InvariantViolation> incidents;
   double sim_time_s = 0;
   std::string end_reason;                     // idle | duration
+  // entries from beyond the bus (the QAK wire's lines, errors and connections: qakenv/), each one
+  // JSON object with its simulated time "t"; events.jsonl merges them in by time
+  std::vector<std::pair<double, std::string>> outer_log;
 };
 
 }  // namespace cargotwin::scenarios

@@ -214,7 +214,8 @@ struct Run::Impl {
     products = hold::ProductService(catalog);
     // a wheel-level controller from the caller (serve/run --wenv: the WEnv executor) drives the robot for
     // an outside program that is the whole system under test: no cargo logic runs inside the twin then
-    if (opt.wheel_controller) system = std::make_unique<NoSystem>();
+    if (opt.system_factory) system = opt.system_factory(hw);
+    else if (opt.wheel_controller) system = std::make_unique<NoSystem>();
     else
       system = opt.system_path.empty() ? std::unique_ptr<sim::System>(std::make_unique<hold::ReferenceCargo>(ccfg))
                                        : sim::load_system_library(opt.system_path, ccfg.dump());
@@ -790,7 +791,9 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt) {
 
 std::string events_jsonl(const RunRecord& rec) {
   std::string out;
+  std::size_t k = 0;  // the outer log's entries go before the first bus message after them
   for (const auto& m : rec.log) {
+    for (; k < rec.outer_log.size() && rec.outer_log[k].first < m.t; ++k) out += rec.outer_log[k].second + '\n';
     ordered_json j;
     j["t"] = m.t;
     j["seq"] = m.seq;
@@ -803,6 +806,7 @@ std::string events_jsonl(const RunRecord& rec) {
     out += j.dump();
     out += '\n';
   }
+  for (; k < rec.outer_log.size(); ++k) out += rec.outer_log[k].second + '\n';
   return out;
 }
 
@@ -865,6 +869,7 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
   j["incidents"] = ordered_json::array();
   for (const auto& v : rec.incidents) j["incidents"].push_back({{"t", v.t}, {"what", v.what}});
   j["warnings"] = r.warnings;
+  for (const auto& [key, v] : r.extra.items()) j[key] = v;
   j["state_hash"] = r.state_hash;
   if (!r.media.empty()) {
     j["media"] = r.media;

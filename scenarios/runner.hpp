@@ -35,6 +35,7 @@ struct HoldWorldConfig;
 namespace cargotwin::sim {
 struct Commands;
 class Controller;
+class System;
 }
 
 namespace cargotwin::scenarios {
@@ -65,6 +66,9 @@ struct RunOptions {
   // `run --wenv`), made once the world exists: it may read the world for the environment's own parts
   // (contacts, container handling), never to move a body. Takes precedence over controller_path.
   std::function<std::unique_ptr<sim::Controller>(const hold::HoldWorld&)> wheel_controller;
+  // the system under test made by the caller once the world exists (the QAK wire's proxies,
+  // qakenv/, for `--system qak:`); takes precedence over system_path and wheel_controller's NoSystem
+  std::function<std::unique_ptr<sim::System>(const hold::HoldWorld&)> system_factory;
 };
 
 struct RunResult {
@@ -80,6 +84,8 @@ struct RunResult {
   std::vector<std::string> warnings;
   std::vector<std::string> media;  // pictures and videos written for this run (relative to its folder)
   int fixture_contacts = 0;   // physics steps with the robot touching a wall, block or bay
+  // more top-level report.json keys from the run's owner (the QAK wire's figures, the pacing lag)
+  nlohmann::ordered_json extra = nlohmann::ordered_json::object();
 };
 
 // A run stepped by its owner. run_scenario() steps one to its end; `cargotwin serve` steps one in

@@ -84,7 +84,7 @@ const std::vector<ActionSpec>& action_specs() {
 const std::vector<std::string> k_action_common = {"id", "do", "at", "on", "nth", "delay", "note"};
 const std::vector<std::string> k_scenario_keys = {"$schema", "name", "description", "seed", "duration_s",
                                                   "stop_when_idle", "layout", "config", "products", "timeline",
-                                                  "expect"};
+                                                  "expect", "system", "handling"};
 const std::vector<std::string> k_product_keys = {"productId", "name", "weight"};
 const std::vector<std::string> k_expect_forms = {"request", "message", "robot_halts", "final"};
 const std::vector<std::string> k_outcomes = {"loaded", "rejected", "failed", "pending"};
@@ -799,6 +799,30 @@ struct ScenarioParser : Checker {
     for (std::size_t i = 0; i < v.size(); ++i) s.expect.push_back(expectation(v[i], i));
   }
 
+  // "system": {"qak": "HOST:PORT", "cargoservice": NAME} and "handling": "auto" | "commanded"
+  // (docs/QAK-WIRE.md §8); the runner's owner reads them from the raw document
+  void system_under_test(const json& j) {
+    if (j.contains("handling")) {
+      const std::string h = string(j["handling"], "/handling");
+      if (h != "auto" && h != "commanded") fail("/handling", "\"" + h + "\" is not a handling mode; allowed: auto, commanded");
+    }
+    if (!j.contains("system")) return;
+    const json& v = j["system"];
+    object(v, "/system", "an object {\"qak\": \"HOST:PORT\", \"cargoservice\": NAME}");
+    reject_unknown_keys(v, {"qak", "cargoservice"}, file, "/system", " in system");
+    const std::string hp = string(need(v, "qak", "/system", "the system's QAK context as HOST:PORT"), "/system/qak");
+    const auto colon = hp.rfind(':');
+    const std::string port = colon == std::string::npos ? "" : hp.substr(colon + 1);
+    if (colon == std::string::npos || colon == 0 || port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos ||
+        std::stoi(port) < 1 || std::stoi(port) > 65535)
+      fail("/system/qak", "\"" + hp + "\" is not HOST:PORT with a port 1..65535 (e.g. \"localhost:8000\")");
+    if (v.contains("cargoservice")) {
+      const std::string a = string(v["cargoservice"], "/system/cargoservice");
+      if (!(a[0] >= 'a' && a[0] <= 'z') || a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
+        fail("/system/cargoservice", "\"" + a + "\" is not a QAK actor name; allowed: a lower-case atom (letters, digits, _; first a-z)");
+    }
+  }
+
   ScenarioDef parse(const json& j) {
     object(j, "", "a scenario object");
     reject_unknown_keys(j, k_scenario_keys, file, "");
@@ -814,6 +838,7 @@ struct ScenarioParser : Checker {
     }
     s.duration_s = number(need(j, "duration_s", "", "the run's length, s"), "/duration_s", 0, true, 1e6);
     if (j.contains("stop_when_idle")) s.stop_when_idle = boolean(j["stop_when_idle"], "/stop_when_idle");
+    system_under_test(j);
     layout(j);
     config(j);
     products(j);

@@ -1,0 +1,91 @@
+#pragma once
+// The twin as the environment of an external QAK system (`--system qak:HOST:PORT`, docs/QAK-WIRE.md
+// §8): the given components a team's cargoservice talks to, on TCP, driving the twin's physical
+// world, and the test actor that sends it load requests.
+//
+// listens: the basicrobot24 context (actor basicrobot: wire::BasicRobot24's logic over the physical
+//          robot, through RobotMotion below; actor gripper when handling is commanded), the
+//          productservice context (the environment's hold::ProductService, its outage included), the
+//          devices context (actor led: hold::Led; actor sonar: takes nothing).
+// connects: to the system's context as the test actor (load_product requests, their replies), and
+//          to every sonar_to context (sonardata events).
+// inside the twin: a sim::System whose actors are the wire's proxies on the bus (cargoservice: what
+//          the bus's client asks of the system, and its replies; qakrobot, qakproducts, qakled,
+//          qakgripper: what came in on the listeners, as bus messages to the environment's actors),
+//          so the observer, the expectations and the report judge it from the same bus messages as
+//          an in-process system; and a wheel-level controller (the motion layer: robot::BasicRobot,
+//          the gripper, hold::AutoHandling).
+// log    : every line in and out, every wire_error, every connection opened/closed/dropped, as
+//          events.jsonl entries with the simulated time, the wall time and the connection.
+// threads: the Net's I/O thread only fills its inbox; everything here runs on the run's thread.
+// errors : the constructor throws wire::NetError (a port in use: names it); a peer's misbehaviour
+//          is logged, never thrown.
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "hold/hold_world.hpp"
+#include "sim/controller.hpp"
+#include "sim/system.hpp"
+
+namespace cargotwin::qakenv {
+
+enum class Handling { automatic, commanded };
+const char* to_string(Handling h);  // auto | commanded
+
+struct HostPort {
+  std::string host;
+  int port = 0;
+};
+// "HOST:PORT" (PORT 1..65535, HOST not empty); nullopt and `why` says what is wrong
+std::optional<HostPort> parse_host_port(const std::string& text, std::string& why);
+
+struct QakConfig {
+  HostPort system;                       // the system's context: the test actor connects to it
+  std::string cargoservice = "cargoservice";  // the actor there that takes load_product
+  std::string test_actor = "testactor";
+  std::string listen_host = "127.0.0.1";
+  int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port
+  std::vector<HostPort> sonar_to;        // more contexts the sonar's events go to
+  Handling handling = Handling::automatic;
+};
+
+// the scenario's "system" and "handling" keys (validated by the scenario parser) onto cfg;
+// false when the scenario names no qak system
+bool from_scenario(const nlohmann::json& raw, QakConfig& cfg);
+
+class QakEnvironment {
+ public:
+  explicit QakEnvironment(QakConfig cfg);  // listens and starts connecting
+  ~QakEnvironment();
+  QakEnvironment(const QakEnvironment&) = delete;
+  QakEnvironment& operator=(const QakEnvironment&) = delete;
+
+  // the listeners as they are up: (context name, port)
+  std::vector<std::pair<std::string, int>> listening() const;
+  const QakConfig& config() const;
+
+  // RunOptions' hooks: the system under test's proxies, and the wheel-level controller. Both made
+  // once per run, with the run's world; the environment outlives the run.
+  std::unique_ptr<sim::System> make_system(const hold::HoldWorld& w);
+  std::unique_ptr<sim::Controller> make_controller(const hold::HoldWorld& w);
+
+  // the events.jsonl entries so far (simulated time, the entry), in order
+  std::vector<std::pair<double, nlohmann::ordered_json>> take_events();
+  // figures for the report: lines in / out, wire errors, connections
+  nlohmann::ordered_json summary() const;
+  // every load request sent has its reply (for the owner's end condition)
+  bool requests_answered() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cargotwin::qakenv
