@@ -457,7 +457,14 @@ struct QakEnvironment::Impl {
     if (!net.send(c, wire::print(m))) error(c, "", "the connection is closed: " + wire::print(m) + " is not sent");
   }
   void out(const wire::Output& o) {
-    for (const auto& r : o.replies) wire_send(r.conn, r.msg);
+    for (const auto& r : o.replies) {
+      // a request from a non-owner is answered as basicrobot24 answers it, and logged as a wire_error
+      const auto& a = r.msg.content.args;
+      if (std::any_of(a.begin(), a.end(), [](const Term& t) { return t.is("youarenotowner", 0); }))
+        error(r.conn, "", "not_owner: a request of " + r.msg.receiver + " refused (" + wire::print(r.msg.content) + "): " +
+                              (br24->owner().empty() ? std::string("nobody") : br24->owner()) + " owns the robot");
+      wire_send(r.conn, r.msg);
+    }
     for (const auto& n : o.notes) error(n.conn, "", std::string(wire::to_string(n.kind)) + ": " + n.text);
   }
   void motion_ended(const wire::MotionEnd& e) {

@@ -74,6 +74,19 @@ if(TARGET test_wire)
   add_dependencies(test_wire wire_basicrobot_demo)
 endif()
 
+# `cargotwin run --system qak:` against a scripted external system (tests/qakenv/qak_peer.py, plain
+# sockets on loopback, free ports): one load end to end, and the same under the hostile-wire matrix
+foreach(qcase load hostile)
+  if(CARGOTWIN_PYTHON3)
+    add_test(NAME qakenv/${qcase} COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qakenv/qak_peer.py $<TARGET_FILE:cargotwin>
+                                          ${PROJECT_SOURCE_DIR}/tests/qakenv/one-load.json ${CMAKE_CURRENT_BINARY_DIR}/qakenv-${qcase} ${qcase})
+  else()
+    add_test(NAME qakenv/${qcase} COMMAND sh -c "echo 'qakenv: python3 not found (scripts/setup.sh installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+    set_tests_properties(qakenv/${qcase} PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
+  set_tests_properties(qakenv/${qcase} PROPERTIES TIMEOUT 400)
+endforeach()
+
 # libFuzzer targets (CARGOTWIN_FUZZ=ON, clang only)
 if(CARGOTWIN_FUZZ)
   add_subdirectory(fuzz)

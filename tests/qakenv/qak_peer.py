@@ -125,6 +125,10 @@ class Robot:
                 break
             m = MSG.match(ln)
             if m and m.group(1) in ("moverobotdone", "moverobotfailed"):
+                if m.group(1) == "moverobotdone":
+                    # basicrobot24 follows moverobotdone with a robotstate reply
+                    st = self.c.reply("robotstate", 10)
+                    check(st is not None, "moverobotdone is followed by robotstate: %r" % (st,))
                 return m.group(1), m.group(5)
         return None
 
