@@ -22,7 +22,7 @@ AutoHandling::AutoHandling(const HoldWorld& w, AutoHandlingConfig cfg) : w_(w), 
 
 bool AutoHandling::busy() const {
   const auto s = w_.gripper_state();
-  return s == sim::GripperState::taking || s == sim::GripperState::releasing;
+  return commanded_ || s == sim::GripperState::taking || s == sim::GripperState::releasing;
 }
 
 std::string AutoHandling::pose_here() const {
@@ -56,6 +56,7 @@ bool AutoHandling::pending() const {
 }
 
 void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus& bus) {
+  commanded_ = false;  // the physics has stepped since: the clamp's state tells
   const auto tr = w_.robot().truth();
   const bool rest = robot_idle && tr.speed_mps < cfg_.rest_speed_m_s && std::abs(tr.omega_rad_s) < cfg_.rest_omega_rad_s;
   if (!rest) {
@@ -73,6 +74,7 @@ void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus&
     if (k < 0 || aboard || !(g == sim::GripperState::empty || g == sim::GripperState::failed)) return;
     out.gripper = sim::GripperCommand::take;
     armed_ = false;
+    commanded_ = true;
     bus.emit("auto_take", "environment", "auto_take(ioport," + std::to_string(w_.containers()[static_cast<std::size_t>(k)].pid) + ")");
     return;
   }
@@ -87,6 +89,7 @@ void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus&
     if (k.present && w_.place(k).where == ContainerPlace::robot) pid = k.pid;
   out.gripper = sim::GripperCommand::release;
   armed_ = false;
+  commanded_ = true;
   bus.emit("auto_release", "environment", "auto_release(" + here + "," + std::to_string(pid) + ")");
 }
 

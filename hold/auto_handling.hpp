@@ -50,6 +50,9 @@ class AutoHandling {
   AutoHandlingConfig cfg_;
   double rest_since_ = -1;
   bool armed_ = true;
+  // a command went out at the last tick: the clamp's state shows the stroke only once the physics
+  // has stepped, and until then the stroke counts as busy (a reply waiting for it must not go early)
+  bool commanded_ = false;
 };
 
 }  // namespace cargotwin::hold

@@ -426,7 +426,9 @@ struct QakEnvironment::Impl {
     if (auto it = listener_name.find(listener); it != listener_name.end()) return it->second;
     return "?";
   }
-  void log(ordered_json j) { events.emplace_back(now, std::move(j)); }
+  void log(ordered_json j) {
+    if (cfg.keep_log) events.emplace_back(now, std::move(j));
+  }
   ordered_json entry(const char* kind, ConnId c, std::int64_t wall_us) {
     ordered_json j;
     j["t"] = std::round(now * 1e6) / 1e6;

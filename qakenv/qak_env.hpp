@@ -53,6 +53,9 @@ struct QakConfig {
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port
   std::vector<HostPort> sonar_to;        // more contexts the sonar's events go to
   Handling handling = Handling::automatic;
+  // keep the events.jsonl entries for take_events(); off for a run that goes on for hours
+  // (`cargotwin serve`), whose memory must stay bounded (the counts of summary() go on)
+  bool keep_log = true;
 };
 
 // the scenario's "system" and "handling" keys (validated by the scenario parser) onto cfg;

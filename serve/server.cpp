@@ -13,7 +13,9 @@
 
 #include "serve/api.hpp"
 #include "serve/live_twin.hpp"
+#include "qakenv/qak_env.hpp"
 #include "wenv/endpoint.hpp"
+#include "wire/net.hpp"
 #include "wenv/hold_env.hpp"
 
 namespace cargotwin::serve {
@@ -199,6 +201,60 @@ int serve_main(const ServeOptions& o) {
   }
 
   lo.system_path = o.system;
+  // --system qak:HOST:PORT (or the scenario's "system"): the wire's environment, in every run the
+  // twin builds (a reset's too: the connections and basicrobot24's owner outlive a reset)
+  std::unique_ptr<qakenv::QakEnvironment> qak;
+  {
+    qakenv::QakConfig qc;
+    std::string why;
+    bool on = false;
+    try {
+      on = qakenv::from_scenario(sc.raw, qc);
+    } catch (const std::invalid_argument& e) {
+      std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+      return 2;
+    }
+    if (o.system.rfind("qak:", 0) == 0) {
+      const auto hp = qakenv::parse_host_port(o.system.substr(4), why);
+      if (!hp) {
+        std::cerr << "cargotwin: invalid input: --system " << o.system << ": " << why << "\n";
+        return 2;
+      }
+      qc.system = *hp;
+      on = true;
+    }
+    if (on) {
+      if (o.wenv) {
+        std::cerr << "cargotwin: invalid input: --wenv and a qak system exclude each other (both drive the robot)\n";
+        return 2;
+      }
+      qc.listen_host = o.host;
+      qc.port_basicrobot = o.port_basicrobot;
+      qc.port_productservice = o.port_productservice;
+      qc.port_devices = o.port_devices;
+      qc.keep_log = false;
+      for (const auto& s : o.sonar_to) {
+        const auto hp = qakenv::parse_host_port(s, why);
+        if (!hp) {
+          std::cerr << "cargotwin: invalid input: --sonar-to " << s << ": " << why << "\n";
+          return 2;
+        }
+        qc.sonar_to.push_back(*hp);
+      }
+      try {
+        qak = std::make_unique<qakenv::QakEnvironment>(qc);
+      } catch (const wire::NetError& e) {
+        std::cerr << "cargotwin serve: " << e.what() << "\n";
+        return 3;
+      }
+      for (const auto& [name, p] : qak->listening()) std::printf("cargotwin: qak: listening %s %s:%d\n", name.c_str(), qc.listen_host.c_str(), p);
+      std::fflush(stdout);
+      lo.system_path.clear();
+      qakenv::QakEnvironment* env = qak.get();
+      lo.run_options.system_factory = [env](const hold::HoldWorld& w) { return env->make_system(w); };
+      lo.run_options.wheel_controller = [env](const hold::HoldWorld& w) { return env->make_controller(w); };
+    }
+  }
   // --wenv: the WEnv executor in place of the cargo logic, in every run the twin builds (a reset too)
   auto link = std::make_shared<wenv::Link>();
   if (o.wenv) lo.run_options.wheel_controller = [link](const hold::HoldWorld& w) { return wenv::make_hold_executor(link, w); };
@@ -267,7 +323,11 @@ scenarios::ExtraCommand serve_command() {
     s->add_option("--camera-fps", o->camera_fps, "camera frames per wall second (default 4)");
     s->add_option("--size", o->size, "camera picture size WxH (default 640x360)");
     s->add_flag("--no-camera", o->no_camera, "no rendered camera view");
-    s->add_option("--system", o->system, "a cargo-level plug-in (.so, sim/system_c.h) instead of the built-in cargo logic");
+    s->add_option("--system", o->system, "a cargo-level plug-in (.so, sim/system_c.h), or qak:HOST:PORT (an external QAK system, docs/QAK-WIRE.md), instead of the built-in cargo logic");
+    s->add_option("--port-basicrobot", o->port_basicrobot, "with a qak: system: the basicrobot24 context's port (default 8020; 0 = any, printed)")->check(CLI::Range(0, 65535));
+    s->add_option("--port-productservice", o->port_productservice, "with a qak: system: the productservice context's port (default 8111; 0 = any, printed)")->check(CLI::Range(0, 65535));
+    s->add_option("--port-devices", o->port_devices, "with a qak: system: the sonar+LED context's port (default 8128; 0 = any, printed)")->check(CLI::Range(0, 65535));
+    s->add_option("--sonar-to", o->sonar_to, "with a qak: system: one more context HOST:PORT the sonar's events go to (repeatable)");
     s->add_flag("--wenv", o->wenv, "a WEnv client drives the robot instead of the cargo logic (docs/WENV.md)");
     s->add_option("--wenv-ws-port", o->wenv_ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));
     s->add_option("--wenv-http-port", o->wenv_http_port, "WEnv HTTP port (default 8090; 0 = any free port, printed)")->check(CLI::Range(0, 65535));

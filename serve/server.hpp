@@ -27,6 +27,9 @@ struct ServeOptions {
   // --wenv: a WEnv client drives the robot (docs/WENV.md) on these ports (0 = any free port)
   bool wenv = false;
   int wenv_ws_port = 8091, wenv_http_port = 8090;
+  // --system qak:HOST:PORT: an external QAK system (docs/QAK-WIRE.md §7), the twin's contexts on these ports
+  int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;
+  std::vector<std::string> sonar_to;
 };
 
 inline constexpr int max_streams = 8;
