@@ -105,6 +105,29 @@ foreach(t default renamed mqtt)
   endif()
   set_tests_properties(qaksys/e2e-${t} PROPERTIES TIMEOUT 180)
 endforeach()
+# catalog scenarios with the reference external system (cargotwin qak-system) as the system under
+# test over TCP, the twin as its environment (tests/qaksys/over_wire.py): the verdict must be the
+# in-process one (every expectation holds). Only scenarios whose timeline and expectations use what
+# crosses the wire (docs/QAK-SYSTEM.md says which and why)
+foreach(qscen reject-unknown-product reject-productservice-unavailable mongodb-products)
+  if(CARGOTWIN_PYTHON3)
+    add_test(NAME qak/catalog-${qscen} COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qaksys/over_wire.py $<TARGET_FILE:cargotwin>
+                                               ${PROJECT_SOURCE_DIR}/scenarios/catalog/${qscen}.json ${CMAKE_CURRENT_BINARY_DIR}/qak-${qscen} --timeout 300)
+  else()
+    add_test(NAME qak/catalog-${qscen} COMMAND sh -c "echo 'python3 not found (scripts/setup.sh --tests installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+    set_tests_properties(qak/catalog-${qscen} PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
+  set_tests_properties(qak/catalog-${qscen} PROPERTIES TIMEOUT 360)
+endforeach()
+# the course-style client (written from the wire's description alone) against the twin's own
+# basicrobot24 context driving the physical robot, no system attached
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME wire/course-client-twin COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/wire/course_client.py
+                                                --launch $<TARGET_FILE:cargotwin> run ${PROJECT_SOURCE_DIR}/tests/wire/free-robot.json
+                                                --system qak:127.0.0.1:9 --port-basicrobot 0 --port-productservice 0 --port-devices 0
+                                                --out ${CMAKE_CURRENT_BINARY_DIR}/course-client-twin)
+  set_tests_properties(wire/course-client-twin PROPERTIES TIMEOUT 200)
+endif()
 # `cargotwin run --system qak:` against a scripted external system (tests/qakenv/qak_peer.py, plain
 # sockets on loopback, free ports): one load end to end, and the same under the hostile-wire matrix
 foreach(qcase load hostile)
