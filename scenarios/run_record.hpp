@@ -1,6 +1,7 @@
 #pragma once
 // What one run produced, as plain data: the input to expectation checks and to the report writers.
 // Filled by the runner (scenarios/runner.cpp) while the twin runs; read-only afterwards.
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -10,6 +11,9 @@
 #include "sim/bus.hpp"
 
 namespace cargotwin::scenarios {
+
+// times in outputs: rounded to the microsecond so that text is short and stable
+inline double tr6(double t) { return std::round(t * 1e6) / 1e6; }
 
 // how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp)
 enum class Outcome { loaded, rejected, failed, pending };

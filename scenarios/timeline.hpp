@@ -1,0 +1,84 @@
+#pragma once
+// The scenario's timeline on its own: when each action fires. Pure: no physics, no bus, no world;
+// the runner feeds it the controller ticks and the log, and does what the due actions say
+// (tests/scenarios/timeline_test.cpp runs it on a fake clock and fake messages).
+//
+// inputs : the scenario's actions (`at`, or `on` + nth + delay), actions injected while it runs
+//          (`serve`), the timed ends of faults; at every controller tick its time and the log so far.
+// outputs: the actions due at that tick, each once, in timeline order (injected ones after).
+// Resolution: an action fires at the first controller tick at or after its due time; TickClock says
+//          which physics steps are controller ticks (the controller period, in physics steps).
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <vector>
+
+#include "scenarios/scenario.hpp"
+#include "sim/bus.hpp"
+
+namespace cargotwin::scenarios {
+
+// the loop's clock: a fixed physics step, and a controller tick every per_tick of them
+struct TickClock {
+  double dt = 0;                  // physics step, s
+  std::uint64_t per_tick = 1;     // physics steps per controller tick (>= 1)
+  std::uint64_t total_steps = 0;  // physics steps of the whole duration
+  TickClock(double physics_hz, double controller_hz, double duration_s);
+  bool is_tick(std::uint64_t step) const { return step % per_tick == 0; }
+  double time(std::uint64_t step) const { return static_cast<double>(step) * dt; }
+};
+
+class Timeline {
+ public:
+  // the actions must stay where they are while the timeline refers to them (a ScenarioDef's)
+  explicit Timeline(const std::vector<ActionDef>& actions);
+
+  // an action for the next tick (its trigger becomes `at` now); the timeline keeps a copy
+  void inject(ActionDef a, double now);
+  // something to do at time t (a fault's end); run at the first tick at or after it, in the order added
+  void end_at(double t, std::function<void()> undo);
+
+  // a controller tick at t: runs the ends that are due, counts the log's new messages for `on`
+  // triggers, and returns the actions due now (marked fired)
+  std::vector<const ActionDef*> tick(double t, const std::vector<sim::Message>& log);
+
+  bool spent() const;                   // every action fired and no end left
+  double last_tick() const { return last_tick_t_; }  // -1 before the first tick
+
+  // rebase (Run::rebase): the variant's differing actions, counted on the shared log as tick()
+  // would have counted them. plan_rebase throws std::invalid_argument for one that has fired or
+  // would have by the last tick; apply_rebase then points the timeline at `actions` (the variant's,
+  // at their final addresses)
+  struct Rebase {
+    std::vector<std::size_t> differ;
+    struct Fresh {
+      double due = -1;
+      int seen = 0;
+    };
+    std::vector<Fresh> fresh;
+  };
+  Rebase plan_rebase(const std::vector<ActionDef>& variant, const std::vector<std::size_t>& differ,
+                     const std::vector<sim::Message>& log) const;
+  void apply_rebase(const std::vector<ActionDef>& actions, const Rebase& plan);
+
+ private:
+  struct Pending {
+    const ActionDef* a = nullptr;
+    bool fired = false;
+    double due = -1;  // for message triggers once the message was seen
+    int seen = 0;
+  };
+  struct TimedEnd {
+    double t;
+    std::function<void()> f;
+  };
+  std::size_t scenario_actions_ = 0;  // the first entries of pend_ are the scenario's, in order
+  std::vector<Pending> pend_;
+  std::deque<ActionDef> live_;  // injected actions (stable addresses)
+  std::vector<TimedEnd> ends_;
+  std::size_t log_seen_ = 0;
+  double last_tick_t_ = -1;
+};
+
+}  // namespace cargotwin::scenarios
