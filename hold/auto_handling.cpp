@@ -7,15 +7,6 @@ namespace cargotwin::hold {
 
 namespace {
 constexpr double pi = std::numbers::pi;
-double heading_yaw(Heading h) {
-  switch (h) {
-    case Heading::right: return 0;
-    case Heading::down: return pi / 2;
-    case Heading::left: return pi;
-    case Heading::up: return -pi / 2;
-  }
-  return 0;
-}
 }  // namespace
 
 AutoHandling::AutoHandling(const HoldWorld& w, AutoHandlingConfig cfg) : w_(w), cfg_(cfg) {}
@@ -28,9 +19,9 @@ bool AutoHandling::busy() const {
 std::string AutoHandling::pose_here() const {
   const auto& L = w_.layout();
   const auto tr = w_.robot().truth();
-  auto at = [&](Cell c, Heading h) {
+  auto at = [&](GridCell c, Dir h) {
     const double cx = (c.x + 0.5) * L.cell_m, cy = (c.y + 0.5) * L.cell_m;
-    const double yaw = heading_yaw(h);
+    const double yaw = robot::dir_yaw(h);
     const double dx = tr.x_m - cx, dy = tr.y_m - cy;
     const double along = dx * std::cos(yaw) + dy * std::sin(yaw);
     const double across = -dx * std::sin(yaw) + dy * std::cos(yaw);

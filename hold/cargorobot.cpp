@@ -10,16 +10,6 @@ namespace {
 
 constexpr double time_eps = 1e-9;  // s
 
-// the basicrobot's direction words
-const char* heading_word(Heading h) {
-  switch (h) {
-    case Heading::up: return "up";
-    case Heading::down: return "down";
-    case Heading::left: return "left";
-    case Heading::right: return "right";
-  }
-  return "down";
-}
 
 }  // namespace
 
@@ -137,7 +127,7 @@ void CargoRobot::issue(sim::Bus& bus) {
                   sim::make_term("moverobot", {std::to_string(s.target.x), std::to_string(s.target.y)}));
       break;
     case Kind::face:
-      bus.request("setdirection", name_, cfg_.basicrobot, sim::make_term("dir", {heading_word(s.facing)}));
+      bus.request("setdirection", name_, cfg_.basicrobot, sim::make_term("dir", {to_string(s.facing)}));
       break;
     case Kind::take:
       bus.request("take_container", name_, cfg_.gripper, sim::make_term("take", {"ioport"}));

@@ -102,8 +102,8 @@ class CargoRobot : public sim::Actor {
   struct Step {
     Kind kind;
     RobotPhase phase;
-    Cell target;       // move
-    Heading facing;    // face
+    GridCell target;       // move
+    Dir facing;    // face
   };
 
   void issue(sim::Bus& bus);

@@ -43,8 +43,8 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
   add_fixture("wall", "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, -wall_t / 2, wall_h / 2}, 0.5, wall_green);
   add_fixture("wall", "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, H + wall_t / 2, wall_h / 2}, 0.5, wall_green);
 
-  auto centre = [&](const Cell& k) { return sim::Vec3{(k.x + 0.5) * c, (k.y + 0.5) * c, 0}; };
-  auto is_slot_cell = [&](const Cell& k) -> const SlotDef* {
+  auto centre = [&](const GridCell& k) { return sim::Vec3{(k.x + 0.5) * c, (k.y + 0.5) * c, 0}; };
+  auto is_slot_cell = [&](const GridCell& k) -> const SlotDef* {
     for (const auto& s : L.slots)
       if (s.cell == k) return &s;
     return nullptr;
@@ -53,7 +53,7 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
   // obstacle cells: slot bays, the full SLOT5, the IOPort, or plain blocks (the wall row)
   for (int y = 0; y < L.rows; ++y)
     for (int x = 0; x < L.cols; ++x) {
-      const Cell k{x, y};
+      const GridCell k{x, y};
       if (L.map[static_cast<std::size_t>(y)][static_cast<std::size_t>(x)] != 'X') continue;
       const sim::Vec3 m = centre(k);
       if (k == L.ioport_cell) continue;  // built below
@@ -100,15 +100,7 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
 
   // the robot at HOME
   robot_ = std::make_unique<robot::Robot>(*world_, cfg_.robot, (L.home.x + 0.5) * c, (L.home.y + 0.5) * c,
-                                          robot::dir_yaw(static_cast<robot::Dir>([&] {
-                                            switch (L.home_facing) {
-                                              case Heading::up: return 0;
-                                              case Heading::right: return 1;
-                                              case Heading::down: return 2;
-                                              case Heading::left: return 3;
-                                            }
-                                            return 2;
-                                          }())),
+                                          robot::dir_yaw(L.home_facing),
                                           cfg_.seed);
 }
 
@@ -342,7 +334,7 @@ ContainerPlace HoldWorld::place(const Container& k) const {
   pl.tipped = world_->to_world_dir(k.body, {0, 0, 1})[2] < std::cos(25.0 * pi / 180);
   const auto& L = cfg_.layout;
   const double c = L.cell_m, h = container_height_m();
-  auto in_cell = [&](const Cell& cell) {
+  auto in_cell = [&](const GridCell& cell) {
     return pos[0] > cell.x * c && pos[0] < (cell.x + 1) * c && pos[1] > cell.y * c && pos[1] < (cell.y + 1) * c;
   };
   const std::size_t idx = static_cast<std::size_t>(&k - containers_.data());

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "hold/layout.hpp"
+#include "hold/sonar_device.hpp"
 #include "robot/ddr.hpp"
 #include "robot/planner.hpp"
 #include "sim/controller.hpp"
@@ -38,8 +39,6 @@ struct HoldWorldConfig {
   double sonar_sigma_cm = 0.3;   // the sonar's reading noise
   double container_side_m = 0.30;
 };
-
-enum class SonarFault { none, out_of_range, stuck, noise, silent };
 
 struct Container {
   int pid = 0;

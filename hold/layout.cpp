@@ -19,27 +19,9 @@ using nlohmann::json;
 // ---------------------------------------------------------------------------------------------
 // headings and grid queries
 
-const char* to_string(Heading h) {
-  switch (h) {
-    case Heading::up: return "up";
-    case Heading::down: return "down";
-    case Heading::left: return "left";
-    case Heading::right: return "right";
-  }
-  return "down";
-}
+bool LayoutDef::inside(GridCell c) const { return c.x >= 0 && c.y >= 0 && c.x < cols && c.y < rows; }
 
-std::optional<Heading> heading_from_string(const std::string& s) {
-  if (s == "up") return Heading::up;
-  if (s == "down") return Heading::down;
-  if (s == "left") return Heading::left;
-  if (s == "right") return Heading::right;
-  return std::nullopt;
-}
-
-bool LayoutDef::inside(Cell c) const { return c.x >= 0 && c.y >= 0 && c.x < cols && c.y < rows; }
-
-bool LayoutDef::free(Cell c) const {
+bool LayoutDef::free(GridCell c) const {
   return inside(c) && map[static_cast<std::size_t>(c.y)][static_cast<std::size_t>(c.x)] != 'X';
 }
 
@@ -315,15 +297,15 @@ constexpr std::size_t k_max_side = 256;
 // the robot's diameter: the smallest cell it fits in
 double min_cell_m() { return 2.0 * robot::RobotParams{}.chassis_radius_m; }
 
-std::string cell_text(Cell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
+std::string cell_text(GridCell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
 
 // the heading that looks from `from` at its 4-neighbour `to`
-std::optional<Heading> heading_towards(Cell from, Cell to) {
+std::optional<Dir> heading_towards(GridCell from, GridCell to) {
   const int dx = to.x - from.x, dy = to.y - from.y;
-  if (dx == 1 && dy == 0) return Heading::right;
-  if (dx == -1 && dy == 0) return Heading::left;
-  if (dx == 0 && dy == 1) return Heading::down;
-  if (dx == 0 && dy == -1) return Heading::up;
+  if (dx == 1 && dy == 0) return Dir::right;
+  if (dx == -1 && dy == 0) return Dir::left;
+  if (dx == 0 && dy == 1) return Dir::down;
+  if (dx == 0 && dy == -1) return Dir::up;
   return std::nullopt;
 }
 
@@ -340,7 +322,7 @@ struct LayoutParser {
     return obj.at(key);
   }
 
-  Cell cell(const json& v, const std::string& ptr) const {
+  GridCell cell(const json& v, const std::string& ptr) const {
     auto is_int = [](const json& e) {
       return e.is_number_integer() || (e.is_number_float() && std::nearbyint(e.get<double>()) == e.get<double>());
     };
@@ -348,29 +330,29 @@ struct LayoutParser {
     if (!v.is_array() || v.size() != 2 || !is_int(v[0]) || !is_int(v[1]) || std::fabs(v[0].get<double>()) > 1e6 ||
         std::fabs(v[1].get<double>()) > 1e6)
       fail(ptr, "must be a cell [x, y] of two integers (column, row), got " + describe_json(v));
-    return Cell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
+    return GridCell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
   }
 
-  Heading heading(const json& v, const std::string& ptr) const {
+  Dir heading(const json& v, const std::string& ptr) const {
     if (v.is_string())
-      if (auto h = heading_from_string(v.get<std::string>())) return *h;
+      if (auto h = dir_from_string(v.get<std::string>())) return *h;
     fail(ptr, "must be a heading, got " + describe_json(v) + "; allowed: " + k_headings);
   }
 
-  void inside(const LayoutDef& l, Cell c, const std::string& ptr) const {
+  void inside(const LayoutDef& l, GridCell c, const std::string& ptr) const {
     if (!l.inside(c))
       fail(ptr, "cell " + cell_text(c) + " is outside the " + std::to_string(l.cols) + " x " +
                     std::to_string(l.rows) + " grid; allowed: x in 0.." + std::to_string(l.cols - 1) +
                     ", y in 0.." + std::to_string(l.rows - 1));
   }
 
-  void free(const LayoutDef& l, Cell c, const std::string& ptr, const std::string& what) const {
+  void free(const LayoutDef& l, GridCell c, const std::string& ptr, const std::string& what) const {
     inside(l, c, ptr);
     if (!l.free(c)) fail(ptr, what + " " + cell_text(c) + " is an obstacle ('X') in /map; it must be a free cell");
   }
 
   // `at` must be a 4-neighbour of `target` and `facing` must look at it
-  void faces(Cell at, Heading facing, Cell target, const std::string& ptr_at, const std::string& ptr_facing,
+  void faces(GridCell at, Dir facing, GridCell target, const std::string& ptr_at, const std::string& ptr_facing,
              const std::string& what) const {
     const auto h = heading_towards(at, target);
     if (!h)
@@ -446,7 +428,7 @@ struct LayoutParser {
 
     // grid and the robot start
     map(l, need(j, "map", ""));
-    std::vector<Cell> starts;
+    std::vector<GridCell> starts;
     for (int y = 0; y < l.rows; ++y)
       for (int x = 0; x < l.cols; ++x)
         if (l.map[static_cast<std::size_t>(y)][static_cast<std::size_t>(x)] == 'r') starts.push_back({x, y});
@@ -487,7 +469,7 @@ struct LayoutParser {
     free(l, l.ioport_pickup, "/ioport/pickup", "the pickup cell");
     const auto towards_port = heading_towards(l.ioport_pickup, l.ioport_cell);
     l.ioport_facing = io.contains("facing") ? heading(io["facing"], "/ioport/facing")
-                                            : towards_port.value_or(Heading::down);
+                                            : towards_port.value_or(Dir::down);
     faces(l.ioport_pickup, l.ioport_facing, l.ioport_cell, "/ioport/pickup", "/ioport/facing", "IOPort");
 
     // slots
@@ -544,18 +526,18 @@ struct LayoutParser {
     // reachability from home over free cells, 4-neighbour
     std::vector<std::vector<bool>> seen(static_cast<std::size_t>(l.rows),
                                         std::vector<bool>(static_cast<std::size_t>(l.cols), false));
-    std::deque<Cell> todo{l.home};
+    std::deque<GridCell> todo{l.home};
     seen[static_cast<std::size_t>(l.home.y)][static_cast<std::size_t>(l.home.x)] = true;
     while (!todo.empty()) {
-      const Cell c = todo.front();
+      const GridCell c = todo.front();
       todo.pop_front();
-      for (const Cell n : {Cell{c.x + 1, c.y}, Cell{c.x - 1, c.y}, Cell{c.x, c.y + 1}, Cell{c.x, c.y - 1}}) {
+      for (const GridCell n : {GridCell{c.x + 1, c.y}, GridCell{c.x - 1, c.y}, GridCell{c.x, c.y + 1}, GridCell{c.x, c.y - 1}}) {
         if (!l.free(n) || seen[static_cast<std::size_t>(n.y)][static_cast<std::size_t>(n.x)]) continue;
         seen[static_cast<std::size_t>(n.y)][static_cast<std::size_t>(n.x)] = true;
         todo.push_back(n);
       }
     }
-    auto reached = [&](Cell c) { return seen[static_cast<std::size_t>(c.y)][static_cast<std::size_t>(c.x)]; };
+    auto reached = [&](GridCell c) { return seen[static_cast<std::size_t>(c.y)][static_cast<std::size_t>(c.x)]; };
     const std::string unreachable = " cannot be reached from home " + cell_text(l.home) +
                                     " over free cells (4-neighbour); open a path in /map";
     if (!reached(l.ioport_pickup)) fail("/ioport/pickup", "the pickup cell " + cell_text(l.ioport_pickup) + unreachable);
@@ -583,7 +565,7 @@ LayoutDef load_layout_file(const std::string& path) {
 }
 
 json layout_json(const LayoutDef& l) {
-  auto cell = [](Cell c) { return json::array({c.x, c.y}); };
+  auto cell = [](GridCell c) { return json::array({c.x, c.y}); };
   json j;
   j["name"] = l.name;
   j["cell_m"] = l.cell_m;

@@ -13,22 +13,22 @@
 
 #include <nlohmann/json.hpp>
 
+#include "robot/planner.hpp"
+
 namespace cargotwin::hold {
 
-enum class Heading { up, down, left, right };  // up = -y, down = +y, left = -x, right = +x
-const char* to_string(Heading h);
-std::optional<Heading> heading_from_string(const std::string& s);
-
-struct Cell {
-  int x = 0, y = 0;
-  bool operator==(const Cell&) const = default;
-};
+// a heading and a grid cell are the robot's own types (robot/planner.hpp): the layout, the world,
+// the cargo logic and the scenarios use them as they are, with no conversion between layers
+using robot::Dir;  // up = -y, down = +y, left = -x, right = +x; to_string, dir_from_string
+using robot::dir_from_string;
+using robot::GridCell;
+using robot::to_string;
 
 struct SlotDef {
   std::string name;
-  Cell cell;                    // the box's cell (an obstacle in the map)
-  std::optional<Cell> pose;     // where the robot stands to use it; absent when permanently full
-  Heading facing = Heading::right;
+  GridCell cell;                    // the box's cell (an obstacle in the map)
+  std::optional<GridCell> pose;     // where the robot stands to use it; absent when permanently full
+  Dir facing = Dir::right;
   bool permanently_full = false;
 };
 
@@ -37,15 +37,15 @@ struct LayoutDef {
   double cell_m = 0.5;
   int cols = 0, rows = 0;
   std::vector<std::string> map;  // normalised rows: only 'r', '1', 'X'; all of length cols
-  Cell home;
-  Heading home_facing = Heading::down;
-  Cell ioport_cell;             // the opening (in the wall row or at the map's edge)
-  Cell ioport_pickup;           // where the robot stands to take a container
-  Heading ioport_facing = Heading::down;
+  GridCell home;
+  Dir home_facing = Dir::down;
+  GridCell ioport_cell;             // the opening (in the wall row or at the map's edge)
+  GridCell ioport_pickup;           // where the robot stands to take a container
+  Dir ioport_facing = Dir::down;
   std::vector<SlotDef> slots;   // in file order; assignment order is by name
 
-  bool free(Cell c) const;      // inside the grid and not 'X'
-  bool inside(Cell c) const;
+  bool free(GridCell c) const;      // inside the grid and not 'X'
+  bool inside(GridCell c) const;
   const SlotDef* slot(const std::string& name) const;
 };
 

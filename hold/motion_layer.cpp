@@ -15,16 +15,6 @@ robot::GridMap grid_of(const LayoutDef& L) {
   return g;
 }
 
-robot::Dir dir_of(Heading h) {
-  switch (h) {
-    case Heading::up: return robot::Dir::up;
-    case Heading::down: return robot::Dir::down;
-    case Heading::left: return robot::Dir::left;
-    case Heading::right: return robot::Dir::right;
-  }
-  return robot::Dir::down;
-}
-
 void MotionLayer::configure(const nlohmann::json& c) {
   if (!c.contains("layout")) throw std::invalid_argument("motion layer: configuration needs a layout");
   layout_ = parse_layout(c.at("layout"), "", "/layout");
@@ -33,8 +23,8 @@ void MotionLayer::configure(const nlohmann::json& c) {
   period_s_ = 1.0 / hz;
   robot::BasicRobotConfig bc;
   bc.map = grid_of(layout_);
-  bc.start = {layout_.home.x, layout_.home.y};
-  bc.start_dir = dir_of(layout_.home_facing);
+  bc.start = layout_.home;
+  bc.start_dir = layout_.home_facing;
   basic_ = std::make_unique<robot::BasicRobot>(bc);
   gripper_ = std::make_unique<Gripper>();
 }

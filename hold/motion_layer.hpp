@@ -30,6 +30,5 @@ class MotionLayer final : public sim::Controller {
 
 // the grid the robot plans on, from a layout
 robot::GridMap grid_of(const LayoutDef& layout);
-robot::Dir dir_of(Heading h);
 
 }  // namespace cargotwin::hold

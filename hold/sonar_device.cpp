@@ -17,4 +17,15 @@ void SonarDevice::on_reading(double d_cm, bool valid, sim::Bus& bus) {
   bus.emit("sonardata", name_, "distance(" + distance_text(d_cm) + ")");
 }
 
+const char* to_string(SonarFault f) {
+  switch (f) {
+    case SonarFault::none: return "none";
+    case SonarFault::out_of_range: return "out_of_range";
+    case SonarFault::stuck: return "stuck";
+    case SonarFault::noise: return "noise";
+    case SonarFault::silent: return "silent";
+  }
+  return "none";
+}
+
 }  // namespace cargotwin::hold

@@ -11,6 +11,11 @@
 
 namespace cargotwin::hold {
 
+// what a sonar_fault does to the sensor (docs/FAULTS.md); none = a working sensor. The one sonar-fault
+// kind of the twin: the scenario's `mode` parses into it and the world's sensor model acts on it
+enum class SonarFault { none, out_of_range, stuck, noise, silent };
+const char* to_string(SonarFault f);
+
 class SonarDevice final : public sim::Actor {
  public:
   const std::string& name() const override { return name_; }

@@ -29,16 +29,12 @@ void apply_fault(const ActionDef& a, double t, const FaultTargets& to, Timeline&
   hold::HoldWorld* w = &to.world;  // the ends hold the world by pointer: it outlives them
   switch (a.kind) {
     case ActionKind::sonar_fault: {
-      const hold::SonarFault f = a.mode == SonarFaultMode::out_of_range ? hold::SonarFault::out_of_range
-                                 : a.mode == SonarFaultMode::stuck     ? hold::SonarFault::stuck
-                                 : a.mode == SonarFaultMode::noise     ? hold::SonarFault::noise
-                                                                       : hold::SonarFault::silent;
-      w->set_sonar_fault(f, a.sigma_cm);
+      w->set_sonar_fault(a.mode, a.sigma_cm);
       if (a.duration_s) timeline.end_at(t + *a.duration_s, [w] { w->set_sonar_fault(hold::SonarFault::none, 0); });
       return;
     }
     case ActionKind::block_cell: {
-      const robot::GridCell c{a.cell.x, a.cell.y};
+      const robot::GridCell c = a.cell;
       w->block_cell(c, true);
       if (a.duration_s) timeline.end_at(t + *a.duration_s, [w, c] { w->block_cell(c, false); });
       return;

@@ -119,7 +119,7 @@ void Observer::on_message(const sim::Message& m) {
     move_target_.reset();
     if (m.id == "moverobot") {
       const auto t = sim::parse_term(m.payload);
-      if (t && t->args.size() == 2) move_target_ = hold::Cell{int_of(t->args[0]), int_of(t->args[1])};
+      if (t && t->args.size() == 2) move_target_ = robot::GridCell{int_of(t->args[0]), int_of(t->args[1])};
       for (auto& r : reqs_)
         if (r.outcome == Outcome::pending && r.answered) r.waiting = Waiting::moving;
     }

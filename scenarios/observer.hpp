@@ -88,7 +88,7 @@ class Observer {
   std::map<std::string, SlotClaim> claims_;
   std::vector<InvariantViolation> violations_;
   bool stopped_ = false;                 // between an alarm and its resume
-  std::optional<hold::Cell> move_target_;  // of the latest moverobot
+  std::optional<robot::GridCell> move_target_;  // of the latest moverobot
   std::string last_command_;             // the latest request to the motion layer, "" once answered
 };
 

@@ -73,17 +73,17 @@ nlohmann::json system_config(const ScenarioDef& sc) {
     L["name"] = sc.layout.name;
     L["cell_m"] = sc.layout.cell_m;
     L["map"] = sc.layout.map;
-    L["home"] = {{"cell", {sc.layout.home.x, sc.layout.home.y}}, {"facing", hold::to_string(sc.layout.home_facing)}};
+    L["home"] = {{"cell", {sc.layout.home.x, sc.layout.home.y}}, {"facing", robot::to_string(sc.layout.home_facing)}};
     L["ioport"] = {{"cell", {sc.layout.ioport_cell.x, sc.layout.ioport_cell.y}},
                    {"pickup", {sc.layout.ioport_pickup.x, sc.layout.ioport_pickup.y}},
-                   {"facing", hold::to_string(sc.layout.ioport_facing)}};
+                   {"facing", robot::to_string(sc.layout.ioport_facing)}};
     L["slots"] = nlohmann::json::array();
     for (const auto& s : sc.layout.slots) {
       nlohmann::json js{{"name", s.name}, {"cell", {s.cell.x, s.cell.y}}};
       if (s.permanently_full) js["permanently_full"] = true;
       if (s.pose) {
         js["pose"] = {s.pose->x, s.pose->y};
-        js["facing"] = hold::to_string(s.facing);
+        js["facing"] = robot::to_string(s.facing);
       }
       L["slots"].push_back(js);
     }

@@ -38,16 +38,6 @@ const char* to_string(ActionKind k) {
   return "request_load";
 }
 
-const char* to_string(SonarFaultMode m) {
-  switch (m) {
-    case SonarFaultMode::out_of_range: return "out_of_range";
-    case SonarFaultMode::stuck: return "stuck";
-    case SonarFaultMode::noise: return "noise";
-    case SonarFaultMode::silent: return "silent";
-  }
-  return "out_of_range";
-}
-
 const char* to_string(Wheel w) {
   switch (w) {
     case Wheel::left: return "left";
@@ -113,7 +103,7 @@ std::string num_text(double v) {
   return buf;
 }
 
-std::string cell_text(Cell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
+std::string cell_text(GridCell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
 
 bool integral(const json& v) {
   if (v.is_number_integer()) return true;
@@ -235,15 +225,15 @@ struct Checker {
     return s;
   }
 
-  Cell cell(const json& v, const std::string& ptr) const {
+  GridCell cell(const json& v, const std::string& ptr) const {
     if (!v.is_array() || v.size() != 2 || !integral(v[0]) || !integral(v[1]) || std::fabs(v[0].get<double>()) > 1e6 ||
         std::fabs(v[1].get<double>()) > 1e6)
       fail(ptr, "must be a cell [x, y] of two integers (column, row), got " + describe_json(v));
-    return Cell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
+    return GridCell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
   }
 
-  Cell cell_in(const json& v, const std::string& ptr, const hold::LayoutDef& l) const {
-    const Cell c = cell(v, ptr);
+  GridCell cell_in(const json& v, const std::string& ptr, const hold::LayoutDef& l) const {
+    const GridCell c = cell(v, ptr);
     if (!l.inside(c))
       fail(ptr, "cell " + cell_text(c) + " is outside the " + std::to_string(l.cols) + " x " + std::to_string(l.rows) +
                     " grid of layout \"" + l.name + "\"; allowed: x in 0.." + std::to_string(l.cols - 1) +
@@ -531,11 +521,11 @@ struct ScenarioParser : Checker {
         break;
       case ActionKind::sonar_fault: {
         const std::string m = choice(need(a, "mode", p, "out_of_range, stuck, noise or silent"), p + "/mode", k_modes);
-        d.mode = m == "out_of_range" ? SonarFaultMode::out_of_range
-                 : m == "stuck"      ? SonarFaultMode::stuck
-                 : m == "noise"      ? SonarFaultMode::noise
-                                     : SonarFaultMode::silent;
-        if (d.mode == SonarFaultMode::noise)
+        d.mode = m == "out_of_range" ? SonarFault::out_of_range
+                 : m == "stuck"      ? SonarFault::stuck
+                 : m == "noise"      ? SonarFault::noise
+                                     : SonarFault::silent;
+        if (d.mode == SonarFault::noise)
           d.sigma_cm = number(need(a, "sigma_cm", p, "the noise's standard deviation, cm, for mode noise"),
                               p + "/sigma_cm", 0, true, 1000);
         else if (a.contains("sigma_cm"))
@@ -734,7 +724,7 @@ struct ScenarioParser : Checker {
     if (v.contains("load_kg")) f.load_kg = number(v["load_kg"], q + "/load_kg", 0, false);
     if (v.contains("led")) f.led = choice(v["led"], q + "/led", {"on", "off"}) == "on";
     if (v.contains("robot_cell")) {
-      const Cell c = cell_in(v["robot_cell"], q + "/robot_cell", s.layout);
+      const GridCell c = cell_in(v["robot_cell"], q + "/robot_cell", s.layout);
       if (!s.layout.free(c))
         fail(q + "/robot_cell", "cell " + cell_text(c) + " is an obstacle ('X'): the robot can never be there");
       f.robot_cell = c;

@@ -21,11 +21,13 @@
 #include <nlohmann/json.hpp>
 
 #include "hold/layout.hpp"
+#include "hold/sonar_device.hpp"
 
 namespace cargotwin::scenarios {
 
-using hold::Cell;
+using robot::GridCell;
 using hold::InputError;
+using hold::SonarFault;
 
 // documented parameters a scenario's "config" may override
 struct ConfigDef {
@@ -66,8 +68,6 @@ enum class ActionKind {
 const char* to_string(ActionKind k);
 const std::vector<std::string>& action_kinds();  // every `do`, in the table's order
 
-enum class SonarFaultMode { out_of_range, stuck, noise, silent };
-const char* to_string(SonarFaultMode m);
 enum class Wheel { left, right, both };
 const char* to_string(Wheel w);
 
@@ -83,10 +83,10 @@ struct ActionDef {
   double delay_s = 0;
   // parameters: only those of `kind` are set, the others keep their defaults
   std::optional<int> pid;             // request_load, delete_product; deliver_container (optional)
-  SonarFaultMode mode = SonarFaultMode::out_of_range;  // sonar_fault
+  SonarFault mode = SonarFault::out_of_range;  // sonar_fault (never none)
   double sigma_cm = 0;                // sonar_fault with mode noise: standard deviation, cm
   std::optional<double> duration_s;   // how long the fault lasts, s; block_cell: absent = for good
-  Cell cell;                          // block_cell
+  GridCell cell;                          // block_cell
   Wheel wheel = Wheel::both;          // wheel_slip, motor_fault
   double friction = 0;                // wheel_slip: the tyre's friction coefficient meanwhile
   double torque_scale = 1;            // motor_fault: fraction of the torque delivered (0 = stalled)
@@ -126,7 +126,7 @@ struct FinalExpect {
   std::map<std::string, std::optional<int>> slots;  // slot name -> PID, or nullopt for empty
   std::optional<double> load_kg;                    // ±0.001
   std::optional<bool> led;                          // true = on
-  std::optional<Cell> robot_cell;
+  std::optional<GridCell> robot_cell;
   // where the containers are at the end (ground truth): the one standing in the IOPort and the one
   // on the robot's deck, each a PID or nullopt for none; the outer optional is "not checked"
   std::optional<std::optional<int>> ioport;

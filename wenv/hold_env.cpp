@@ -27,12 +27,12 @@ std::string target_name(const hold::LayoutDef& L, const std::string& what, doubl
                          {1, 0, (cx + 1) * c - x, "wallRight"}};
   const Side* best = nullptr;
   for (const auto& s : sides) {
-    const hold::Cell n{cx + s.dx, cy + s.dy};
+    const robot::GridCell n{cx + s.dx, cy + s.dy};
     if (L.free(n)) continue;  // nothing to touch on that side
     if (!best || s.gap < best->gap) best = &s;
   }
   if (!best) return what == "wall" ? "wall" : "obstacle";
-  const hold::Cell n{cx + best->dx, cy + best->dy};
+  const robot::GridCell n{cx + best->dx, cy + best->dy};
   // beyond the grid, or a block of the boundary rows and columns (the hold's wall row): a wall
   const bool boundary = !L.inside(n) || n.x == 0 || n.y == 0 || n.x == L.cols - 1 || n.y == L.rows - 1;
   if (what == "wall" || boundary) return best->name;

@@ -19,16 +19,16 @@ inline LayoutDef tf25_by_hand() {
   L.rows = 6;
   L.map = {"r111111", "11XX111", "1111X11", "11XX111", "1111111", "XXXXXXX"};
   L.home = {0, 0};
-  L.home_facing = Heading::down;
+  L.home_facing = Dir::down;
   L.ioport_cell = {0, 5};
   L.ioport_pickup = {0, 4};
-  L.ioport_facing = Heading::down;
+  L.ioport_facing = Dir::down;
   L.slots = {
-      SlotDef{"SLOT3", {2, 3}, Cell{1, 3}, Heading::right, false},
-      SlotDef{"SLOT5", {4, 2}, std::nullopt, Heading::right, true},
-      SlotDef{"SLOT2", {3, 1}, Cell{4, 1}, Heading::left, false},
-      SlotDef{"SLOT4", {3, 3}, Cell{4, 3}, Heading::left, false},
-      SlotDef{"SLOT1", {2, 1}, Cell{1, 1}, Heading::right, false},
+      SlotDef{"SLOT3", {2, 3}, GridCell{1, 3}, Dir::right, false},
+      SlotDef{"SLOT5", {4, 2}, std::nullopt, Dir::right, true},
+      SlotDef{"SLOT2", {3, 1}, GridCell{4, 1}, Dir::left, false},
+      SlotDef{"SLOT4", {3, 3}, GridCell{4, 3}, Dir::left, false},
+      SlotDef{"SLOT1", {2, 1}, GridCell{1, 1}, Dir::right, false},
   };
   return L;
 }

@@ -43,17 +43,17 @@ TEST_CASE("tf25 is the layout of the contract", "[layout]") {
   CHECK(l.cols == 7);
   CHECK(l.rows == 6);
   CHECK(l.map == std::vector<std::string>{"r111111", "11XX111", "1111X11", "11XX111", "1111111", "XXXXXXX"});
-  CHECK(l.home == Cell{0, 0});
-  CHECK(l.home_facing == Heading::down);
-  CHECK(l.ioport_cell == Cell{0, 5});
-  CHECK(l.ioport_pickup == Cell{0, 4});
-  CHECK(l.ioport_facing == Heading::down);
+  CHECK(l.home == GridCell{0, 0});
+  CHECK(l.home_facing == Dir::down);
+  CHECK(l.ioport_cell == GridCell{0, 5});
+  CHECK(l.ioport_pickup == GridCell{0, 4});
+  CHECK(l.ioport_facing == Dir::down);
   REQUIRE(l.slots.size() == 5);
-  const std::vector<std::tuple<std::string, Cell, Cell, Heading>> expected = {
-      {"SLOT1", {2, 1}, {1, 1}, Heading::right},
-      {"SLOT2", {3, 1}, {4, 1}, Heading::left},
-      {"SLOT3", {2, 3}, {1, 3}, Heading::right},
-      {"SLOT4", {3, 3}, {4, 3}, Heading::left}};
+  const std::vector<std::tuple<std::string, GridCell, GridCell, Dir>> expected = {
+      {"SLOT1", {2, 1}, {1, 1}, Dir::right},
+      {"SLOT2", {3, 1}, {4, 1}, Dir::left},
+      {"SLOT3", {2, 3}, {1, 3}, Dir::right},
+      {"SLOT4", {3, 3}, {4, 3}, Dir::left}};
   for (std::size_t i = 0; i < expected.size(); ++i) {
     const auto& [name, box, pose, facing] = expected[i];
     CHECK(l.slots[i].name == name);
@@ -64,7 +64,7 @@ TEST_CASE("tf25 is the layout of the contract", "[layout]") {
     CHECK_FALSE(l.slots[i].permanently_full);
   }
   CHECK(l.slots[4].name == "SLOT5");
-  CHECK(l.slots[4].cell == Cell{4, 2});
+  CHECK(l.slots[4].cell == GridCell{4, 2});
   CHECK(l.slots[4].permanently_full);
   CHECK_FALSE(l.slots[4].pose);
   CHECK(is_builtin_layout("tf25"));
@@ -79,8 +79,8 @@ TEST_CASE("layout_json writes a layout document that parses back to the same lay
   const LayoutDef a = parse_layout(j, "t.json", "");
   const LayoutDef b = parse_layout(layout_json(a), "t.json", "");
   CHECK(b.map == a.map);
-  CHECK(b.home == Cell{6, 4});
-  CHECK(b.home_facing == Heading::up);
+  CHECK(b.home == GridCell{6, 4});
+  CHECK(b.home_facing == Dir::up);
   CHECK(layout_json(b) == layout_json(a));
 }
 
@@ -97,15 +97,15 @@ TEST_CASE("grid queries: inside, free, slot", "[layout]") {
   CHECK_FALSE(l.free({0, 5}));   // the wall row
   CHECK_FALSE(l.free({9, 9}));   // outside is never free
   REQUIRE(l.slot("SLOT3") != nullptr);
-  CHECK(l.slot("SLOT3")->cell == Cell{2, 3});
+  CHECK(l.slot("SLOT3")->cell == GridCell{2, 3});
   CHECK(l.slot("SLOT9") == nullptr);
 }
 
 TEST_CASE("headings convert both ways", "[layout]") {
-  for (Heading h : {Heading::up, Heading::down, Heading::left, Heading::right})
-    CHECK(heading_from_string(to_string(h)) == h);
-  CHECK_FALSE(heading_from_string("north"));
-  CHECK_FALSE(heading_from_string("Up"));
+  for (Dir h : {Dir::up, Dir::down, Dir::left, Dir::right})
+    CHECK(dir_from_string(to_string(h)) == h);
+  CHECK_FALSE(dir_from_string("north"));
+  CHECK_FALSE(dir_from_string("Up"));
 }
 
 TEST_CASE("scenarios/layouts/tf25.json is the built-in layout", "[layout]") {
@@ -128,8 +128,8 @@ TEST_CASE("map rows ignore commas and spaces; home may come from the 'r'", "[lay
   CHECK(l.cols == 7);
   CHECK(l.map[0] == "r111111");
   CHECK(l.map[5] == "XXXXXXX");
-  CHECK(l.home == Cell{0, 0});
-  CHECK(l.home_facing == Heading::down);
+  CHECK(l.home == GridCell{0, 0});
+  CHECK(l.home_facing == Dir::down);
 }
 
 TEST_CASE("a map without 'r' takes home from \"home\" and marks it", "[layout]") {
@@ -137,8 +137,8 @@ TEST_CASE("a map without 'r' takes home from \"home\" and marks it", "[layout]")
   j["map"][0] = "1111111";
   j["home"] = {{"cell", {6, 0}}, {"facing", "left"}};
   const LayoutDef l = parse_layout(j, "t.json", "");
-  CHECK(l.home == Cell{6, 0});
-  CHECK(l.home_facing == Heading::left);
+  CHECK(l.home == GridCell{6, 0});
+  CHECK(l.home_facing == Dir::left);
   CHECK(l.map[0] == "111111r");
 }
 
@@ -155,8 +155,8 @@ TEST_CASE("another layout works by data alone", "[layout]") {
   const LayoutDef l = parse_layout(j, "long.json", "");
   CHECK(l.cols == 9);
   CHECK(l.rows == 4);
-  CHECK(l.home == Cell{8, 0});
-  CHECK(l.ioport_facing == Heading::down);  // derived from pickup -> cell
+  CHECK(l.home == GridCell{8, 0});
+  CHECK(l.ioport_facing == Dir::down);  // derived from pickup -> cell
   CHECK(l.slots.size() == 3);
   CHECK(l.cell_m == 0.4);
 }

@@ -68,23 +68,13 @@ struct Harness {
     hw = std::make_unique<hold::HoldWorld>(hc);
     BasicRobotConfig bc;
     bc.map = hw->grid();
-    bc.start = {hc.layout.home.x, hc.layout.home.y};
-    bc.start_dir = dir_of(hc.layout.home_facing);
+    bc.start = hc.layout.home;
+    bc.start_dir = hc.layout.home_facing;
     bc.params = hc.robot;
     br = std::make_unique<BasicRobot>(bc);
     bus.attach(br.get());
     bus.attach(&client);
     steps_per_tick = static_cast<int>(std::lround(hc.physics_hz / ctrl_hz));
-  }
-
-  static Dir dir_of(hold::Heading h) {
-    switch (h) {
-      case hold::Heading::up: return Dir::up;
-      case hold::Heading::right: return Dir::right;
-      case hold::Heading::down: return Dir::down;
-      case hold::Heading::left: return Dir::left;
-    }
-    return Dir::down;
   }
 
   double t() const { return hw->world().time(); }

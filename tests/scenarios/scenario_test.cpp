@@ -94,7 +94,7 @@ TEST_CASE("the contract's example parses with the right values", "[scenario]") {
   CHECK(f1.on == "move_product");
   CHECK(f1.nth == 1);
   CHECK(f1.delay_s == 6.0);
-  CHECK(f1.mode == SonarFaultMode::out_of_range);
+  CHECK(f1.mode == SonarFault::out_of_range);
   CHECK(f1.duration_s == 8.0);
   CHECK(s.action("f1") == &s.timeline[2]);
   CHECK(s.action("nope") == nullptr);
@@ -125,7 +125,7 @@ TEST_CASE("the contract's example parses with the right values", "[scenario]") {
   CHECK_FALSE(f.slots.at("SLOT2"));
   CHECK(f.load_kg == 170.0);
   CHECK(f.led == false);
-  CHECK(f.robot_cell == Cell{0, 0});
+  CHECK(f.robot_cell == GridCell{0, 0});
   CHECK(s.expect[4].index == 4);
 }
 
@@ -194,10 +194,10 @@ TEST_CASE("every action kind parses with its parameters", "[scenario]") {
   CHECK_FALSE(t[1].pid);
   CHECK(t[2].kind == ActionKind::remove_container);
   CHECK(t[2].note == "someone takes it");
-  CHECK(t[3].mode == SonarFaultMode::noise);
+  CHECK(t[3].mode == SonarFault::noise);
   CHECK(t[3].sigma_cm == 2.5);
-  CHECK(t[4].mode == SonarFaultMode::stuck);
-  CHECK(t[5].cell == Cell{1, 2});
+  CHECK(t[4].mode == SonarFault::stuck);
+  CHECK(t[5].cell == GridCell{1, 2});
   CHECK_FALSE(t[5].duration_s);  // for good
   CHECK(t[6].duration_s == 15.0);
   CHECK(t[7].wheel == Wheel::left);

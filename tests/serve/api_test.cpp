@@ -192,7 +192,7 @@ TEST_CASE("serve: actions are validated by the timeline's own rules", "[serve]")
   CHECK_FALSE(std::get<serve::Inject>(twin.posted[2]).action.pid.has_value());
   const auto& f = std::get<serve::Inject>(twin.posted[3]).action;
   CHECK(f.kind == scenarios::ActionKind::sonar_fault);
-  CHECK(f.mode == scenarios::SonarFaultMode::out_of_range);
+  CHECK(f.mode == scenarios::SonarFault::out_of_range);
   CHECK(f.duration_s == 6);
   CHECK(std::get<serve::Inject>(twin.posted[4]).action.cell.x == 1);
   CHECK(std::get<serve::Inject>(twin.posted[5]).action.friction == Approx(0.05));
