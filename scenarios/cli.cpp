@@ -164,7 +164,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   for (const auto& w : media->warnings()) std::cerr << "cargotwin: warning: " << w << "\n";
   if (!quiet) {
     std::printf("%s: %s  (%s at t=%.1f s, %.2f s wall, %.0fx real time)\n", sc.name.c_str(), r.passed ? "PASSED" : "FAILED",
-                r.record.end_reason.c_str(), r.record.sim_time_s, r.wall_time_s, r.record.sim_time_s / std::max(r.wall_time_s, 1e-9));
+                to_string(r.record.end_reason), r.record.sim_time_s, r.wall_time_s, r.record.sim_time_s / std::max(r.wall_time_s, 1e-9));
     for (const auto& e : r.expectations) std::printf("  [%s] %s — %s\n", e.passed ? " ok " : "FAIL", e.text.c_str(), e.detail.c_str());
     for (const auto& v : r.record.violations) std::printf("  [FAIL] invariant at t=%.2f: %s\n", v.t, v.what.c_str());
     if (!r.failure.empty()) std::printf("  [FAIL] %s\n", r.failure.c_str());

@@ -88,11 +88,11 @@ ExpectationResult check_request(const RequestExpect& x, const RunRecord& run) {
     if (x.by_s && (t < 0 || *x.by_s < t)) return *x.by_s;
     return t;
   };
-  if (to_string(r->outcome) != x.outcome) {
+  if (r->outcome != x.outcome) {
     res.t_fail = fail_time(t_end);
     // the story of what happened says all the rest
-    res.detail = "expected " + x.outcome + ", but it ended " + request_story(*r);
-    if (r->outcome == Outcome::pending) res.detail = "expected " + x.outcome + ", but it is still " + request_story(*r) + " at the end of the run";
+    res.detail = "expected " + std::string(to_string(x.outcome)) + ", but it ended " + request_story(*r);
+    if (r->outcome == Outcome::pending) res.detail = "expected " + std::string(to_string(x.outcome)) + ", but it is still " + request_story(*r) + " at the end of the run";
     return res;
   }
   std::vector<std::string> wrong;
@@ -103,7 +103,7 @@ ExpectationResult check_request(const RequestExpect& x, const RunRecord& run) {
     wrong.push_back("expected slot " + *x.slot + ", saw " + (r->slot.empty() ? std::string("none") : r->slot));
   if (x.by_s) {
     // loaded and failed requests end when the move is done; a rejection ends when it is decided
-    const bool rejected = x.outcome == "rejected";
+    const bool rejected = x.outcome == Outcome::rejected;
     const double t = rejected ? r->t_decided : r->t_done;
     const std::string what = rejected ? "decided" : "done";
     if (t < 0 || t > *x.by_s) res.t_fail = res.t_fail < 0 ? *x.by_s : std::min(res.t_fail, *x.by_s);
@@ -330,9 +330,9 @@ std::string describe(const ExpectDef& e) {
   switch (e.kind) {
     case ExpectKind::request: {
       const auto& r = e.request;
-      std::string s = "request " + r.request + " ends " + r.outcome;
+      std::string s = "request " + r.request + " ends " + to_string(r.outcome);
       if (r.reason) s += " (" + *r.reason + ")";
-      if (r.slot) s += (r.outcome == "loaded" ? " in " : ", slot ") + *r.slot;
+      if (r.slot) s += (r.outcome == Outcome::loaded ? " in " : ", slot ") + *r.slot;
       if (r.by_s) s += " by " + at(*r.by_s);
       return s;
     }

@@ -672,12 +672,12 @@ SnapshotResult snapshot(const ScenarioDef& sc, const SnapshotOptions& so, RunOpt
 
   SnapshotResult out;
   if (!shot) {
-    out.error = "the run produced no frame (it ended at t=" + fmt("%.2f", r.record.sim_time_s) + " s: " + r.record.end_reason + ")";
+    out.error = "the run produced no frame (it ended at t=" + fmt("%.2f", r.record.sim_time_s) + " s: " + to_string(r.record.end_reason) + ")";
     return out;
   }
   out.t = shot_t;
   if (shot_t + 1e-9 < so.at_s)
-    out.note = "the run ended (" + r.record.end_reason + ") at t=" + fmt("%.2f", r.record.sim_time_s) + " s, before t=" +
+    out.note = "the run ended (" + std::string(to_string(r.record.end_reason)) + ") at t=" + fmt("%.2f", r.record.sim_time_s) + " s, before t=" +
                fmt("%g", so.at_s) + " s: the picture shows its end";
   render::RenderOptions ro;
   ro.width = so.width;

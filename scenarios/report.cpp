@@ -110,7 +110,7 @@ std::string report_json(const ScenarioDef& sc, const RunResult& r) {
   j["file"] = sc.file;
   j["seed"] = r.seed;
   j["passed"] = r.passed;
-  j["end_reason"] = rec.end_reason;
+  j["end_reason"] = to_string(rec.end_reason);
   j["sim_time_s"] = rec.sim_time_s;
   j["wall_time_s"] = std::round(r.wall_time_s * 1000) / 1000;
   j["steps"] = r.steps;

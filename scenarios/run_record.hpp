@@ -26,6 +26,18 @@ inline const char* to_string(Outcome o) {
   }
   return "pending";
 }
+// why a run ended (report.json's end_reason)
+enum class EndReason { duration, idle, failed, interrupted, wall_limit };
+inline const char* to_string(EndReason e) {
+  switch (e) {
+    case EndReason::duration: return "duration";
+    case EndReason::idle: return "idle";
+    case EndReason::failed: return "failed";
+    case EndReason::interrupted: return "interrupted";
+    case EndReason::wall_limit: return "wall_limit";
+  }
+  return "duration";
+}
 // the outcome a text names ("loaded", ...): pending for any other text
 inline Outcome outcome_of(const std::string& s) {
   for (Outcome o : {Outcome::loaded, Outcome::rejected, Outcome::failed})
@@ -82,7 +94,7 @@ struct RunRecord {
   // knocked off by a push_robot), same form as a violation
   std::vector<InvariantViolation> incidents;
   double sim_time_s = 0;
-  std::string end_reason;                     // idle | duration
+  EndReason end_reason = EndReason::duration;
 };
 
 }  // namespace cargotwin::scenarios

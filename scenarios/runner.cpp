@@ -143,7 +143,7 @@ struct Run::Impl {
   double idle_since = -1;
   std::vector<sim::Message> hold_changes;
 
-  std::string end_reason = "duration";
+  EndReason end_reason = EndReason::duration;
   std::uint64_t step = 0;
   bool done = false;
   bool finished = false;
@@ -288,7 +288,7 @@ struct Run::Impl {
     return s;
   }
 
-  bool end(const char* reason) {
+  bool end(EndReason reason) {
     end_reason = reason;
     done = true;
     return false;
@@ -355,7 +355,7 @@ struct Run::Impl {
       } catch (const sim::CommandError& e) {
         // refused at the boundary: the physics never sees it
         res.failure = std::string(e.what()) + " at t=" + std::to_string(t);
-        return end("failed");
+        return end(EndReason::failed);
       }
     }
     if (step % system_every == 0) {
@@ -368,20 +368,20 @@ struct Run::Impl {
       obs->on_tick(t);
       if (opt.record_samples) res.record.samples.push_back(sample(t));
       tick_hooks(t);
-      if (sc.stop_when_idle && idle_at(t)) return end("idle");
+      if (sc.stop_when_idle && idle_at(t)) return end(EndReason::idle);
       progress(t);
       if (opt.interrupt && opt.interrupt->load()) {
         res.interrupted = true;
-        return end("interrupted");
+        return end(EndReason::interrupted);
       }
       if (opt.wall_limit_s > 0 &&
           std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count() > opt.wall_limit_s) {
         res.failure = "wall-clock limit of " + std::to_string(opt.wall_limit_s) + " s reached at t=" + std::to_string(t);
-        return end("wall_limit");
+        return end(EndReason::wall_limit);
       }
     }
     // the invariants hold at every physics step
-    if (!monitor->check(t, step == 0)) return end("failed");
+    if (!monitor->check(t, step == 0)) return end(EndReason::failed);
     if (t + 1e-9 >= next_trace) {
       next_trace += trace_dt;
       if (opt.record_samples) res.record.trace.push_back(sample(t));
@@ -392,7 +392,7 @@ struct Run::Impl {
     }
     if (opt.on_physics_step) opt.on_physics_step(hw, cmd);
     hw.physics_step(cmd);
-    if (monitor->robot_blown_up(clock.time(step + 1))) return end("failed");
+    if (monitor->robot_blown_up(clock.time(step + 1))) return end(EndReason::failed);
     monitor->after_physics_step(t);
     cmd.gripper = sim::GripperCommand::none;
     ++step;

@@ -632,17 +632,17 @@ struct ScenarioParser : Checker {
 
   void request_expect(const json& e, const std::string& p, RequestExpect& r) const {
     r.request = action_ref(e["request"], p + "/request", true);
-    r.outcome = choice(need(e, "outcome", p, join(k_outcomes, " | ")), p + "/outcome", k_outcomes);
+    r.outcome = outcome_of(choice(need(e, "outcome", p, join(k_outcomes, " | ")), p + "/outcome", k_outcomes));
     if (e.contains("reason")) {
-      if (r.outcome == "loaded") fail(p + "/reason", "a loaded request has no reason; allowed with reason: rejected, failed, pending");
-      r.reason = r.outcome == "rejected" ? choice(e["reason"], p + "/reason", k_reject_reasons) : string(e["reason"], p + "/reason");
+      if (r.outcome == Outcome::loaded) fail(p + "/reason", "a loaded request has no reason; allowed with reason: rejected, failed, pending");
+      r.reason = r.outcome == Outcome::rejected ? choice(e["reason"], p + "/reason", k_reject_reasons) : string(e["reason"], p + "/reason");
     }
     if (e.contains("slot")) {
-      if (r.outcome == "rejected") fail(p + "/slot", "a rejected request has no slot; allowed with slot: loaded, failed, pending");
+      if (r.outcome == Outcome::rejected) fail(p + "/slot", "a rejected request has no slot; allowed with slot: loaded, failed, pending");
       r.slot = slot_ref(e["slot"], p + "/slot");
     }
     if (e.contains("by_s")) {
-      if (r.outcome == "pending") fail(p + "/by_s", "a pending request has no end time; allowed with by_s: loaded, rejected, failed");
+      if (r.outcome == Outcome::pending) fail(p + "/by_s", "a pending request has no end time; allowed with by_s: loaded, rejected, failed");
       r.by_s = number(e["by_s"], p + "/by_s", 0, false);
       // a request cannot end before it is sent
       const ActionDef* a = s.action(r.request);

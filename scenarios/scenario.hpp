@@ -22,6 +22,7 @@
 
 #include "hold/layout.hpp"
 #include "hold/sonar_device.hpp"
+#include "scenarios/run_record.hpp"
 
 namespace cargotwin::scenarios {
 
@@ -101,7 +102,7 @@ enum class ExpectKind { request, message, robot_halts, final_state };
 
 struct RequestExpect {
   std::string request;                // id of a request_load action
-  std::string outcome;                // loaded | rejected | failed | pending
+  Outcome outcome = Outcome::loaded;  // loaded | rejected | failed | pending (run_record.hpp)
   std::optional<std::string> reason;
   std::optional<std::string> slot;
   std::optional<double> by_s;         // t_done (loaded, failed) or t_decided (rejected) <= by_s

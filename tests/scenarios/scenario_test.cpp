@@ -103,7 +103,7 @@ TEST_CASE("the contract's example parses with the right values", "[scenario]") {
   REQUIRE(s.expect.size() == 5);
   CHECK(s.expect[0].kind == ExpectKind::request);
   CHECK(s.expect[0].request.request == "r1");
-  CHECK(s.expect[0].request.outcome == "loaded");
+  CHECK(s.expect[0].request.outcome == Outcome::loaded);
   CHECK(s.expect[0].request.slot == "SLOT1");
   CHECK(s.expect[0].request.by_s == 120.0);
   CHECK_FALSE(s.expect[0].request.reason);
