@@ -1,6 +1,7 @@
 #pragma once
 // What one run produced, as plain data: the input to expectation checks and to the report writers.
 // Filled by the runner (scenarios/runner.cpp) while the twin runs; read-only afterwards.
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -12,6 +13,9 @@
 
 namespace cargotwin::scenarios {
 
+// times in outputs: rounded to the microsecond so that text is short and stable
+inline double tr6(double t) { return std::round(t * 1e6) / 1e6; }
+
 // how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp)
 enum class Outcome { loaded, rejected, failed, pending };
 inline const char* to_string(Outcome o) {
@@ -22,6 +26,18 @@ inline const char* to_string(Outcome o) {
     case Outcome::pending: return "pending";
   }
   return "pending";
+}
+// why a run ended (report.json's end_reason)
+enum class EndReason { duration, idle, failed, interrupted, wall_limit };
+inline const char* to_string(EndReason e) {
+  switch (e) {
+    case EndReason::duration: return "duration";
+    case EndReason::idle: return "idle";
+    case EndReason::failed: return "failed";
+    case EndReason::interrupted: return "interrupted";
+    case EndReason::wall_limit: return "wall_limit";
+  }
+  return "duration";
 }
 // the outcome a text names ("loaded", ...): pending for any other text
 inline Outcome outcome_of(const std::string& s) {
@@ -79,7 +95,7 @@ struct RunRecord {
   // knocked off by a push_robot), same form as a violation
   std::vector<InvariantViolation> incidents;
   double sim_time_s = 0;
-  std::string end_reason;                     // idle | duration
+  EndReason end_reason = EndReason::duration;
   // entries from beyond the bus (the QAK wire's lines, errors and connections: qakenv/), each one
   // JSON object with its simulated time "t"; events.jsonl merges them in by time
   std::vector<std::pair<double, std::string>> outer_log;
