@@ -336,8 +336,8 @@ struct QakEnvironment::Impl {
       period_s_ = 1.0 / hz;
       robot::BasicRobotConfig bc;
       bc.map = hold::grid_of(layout);
-      bc.start = {layout.home.x, layout.home.y};
-      bc.start_dir = hold::dir_of(layout.home_facing);
+      bc.start = layout.home;
+      bc.start_dir = layout.home_facing;
       basic_ = std::make_unique<robot::BasicRobot>(bc);
       handling_ = std::make_unique<hold::AutoHandling>(w_);
       env_.handling = handling_.get();
