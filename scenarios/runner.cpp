@@ -756,7 +756,17 @@ void Run::inject(ActionDef a) {
   impl_->live.push_back(std::move(a));
   impl_->pend.push_back({&impl_->live.back()});
 }
-void Run::rebase(const ScenarioDef& variant) { impl_->rebase(variant); }
+void Run::rebase(const ScenarioDef& variant) {
+  if (impl_->bus.forgotten() > 0) throw std::invalid_argument("this run forgot the start of its log (Run::forget_log): its past cannot be counted");
+  impl_->rebase(variant);
+}
+std::size_t Run::forget_log(std::size_t keep) {
+  auto& I = *impl_;
+  // the messages the timeline's triggers have not counted yet stay
+  const std::size_t n = I.bus.forget(std::max(keep, I.bus.log().size() - I.log_seen));
+  I.log_seen -= n;
+  return n;
+}
 sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }
 const ScenarioDef& Run::scenario() const { return impl_->sc; }
 const sim::Bus& Run::bus() const { return impl_->bus; }

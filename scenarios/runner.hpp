@@ -112,6 +112,11 @@ class Run {
   // has fired here, or one whose variant would have fired by the last controller tick already.
   void rebase(const ScenarioDef& variant);
 
+  // a run that goes on for hours (`cargotwin serve`, which writes the log to a file as it goes):
+  // the bus log keeps its last `keep` messages (and any the timeline has not looked at yet); returns
+  // how many it dropped. Such a run's record holds only the part kept, and it cannot rebase.
+  std::size_t forget_log(std::size_t keep);
+
   sim::SceneView scene() const;  // for renderers, with the HUD
   const ScenarioDef& scenario() const;
   const sim::Bus& bus() const;

@@ -19,7 +19,8 @@ const std::vector<Route>& routes() {
   static const std::vector<Route> r = [] {
     std::vector<Route> v;
     for (const auto& f : page_files()) v.push_back({f.path, "GET"});
-    for (const char* p : {"/api/state", "/api/events", "/api/camera.jpg", "/api/whatif"}) v.push_back({p, "GET"});
+    for (const char* p : {"/api/state", "/api/events", "/api/camera.jpg", "/api/log.jsonl", "/api/whatif", "/api/whatif/B-K/clip.mp4"})
+      v.push_back({p, "GET"});
     for (const char* p : {"/api/speed", "/api/action", "/api/reset", "/api/whatif"}) v.push_back({p, "POST"});
     return v;
   }();
@@ -179,8 +180,24 @@ Response handle(const Request& req, TwinPort& twin) {
   // the route: a fixed table; nothing of the path goes anywhere else
   bool path_known = false, method_ok = false;
   std::string methods;
+  // /api/whatif/B-K/clip.mp4: B and K decimal numbers of at most 6 digits, nothing else
+  int clip_batch = -1, clip_k = -1;
+  {
+    const std::string pre = "/api/whatif/", post = "/clip.mp4";
+    const auto& p = req.path;
+    if (p.size() > pre.size() + post.size() && p.compare(0, pre.size(), pre) == 0 && p.compare(p.size() - post.size(), post.size(), post) == 0) {
+      const std::string mid = p.substr(pre.size(), p.size() - pre.size() - post.size());
+      const auto dash = mid.find('-');
+      auto digits = [](const std::string& d) { return !d.empty() && d.size() <= 6 && std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; }); };
+      if (dash != std::string::npos && digits(mid.substr(0, dash)) && digits(mid.substr(dash + 1))) {
+        clip_batch = std::stoi(mid.substr(0, dash));
+        clip_k = std::stoi(mid.substr(dash + 1));
+      }
+    }
+  }
+  const std::string route_path = clip_batch >= 0 ? "/api/whatif/B-K/clip.mp4" : req.path;
   for (const auto& r : routes())
-    if (req.path == r.path) {
+    if (route_path == r.path) {
       path_known = true;
       methods += (methods.empty() ? "" : ", ") + std::string(r.method);
       if (req.method == r.method || (req.method == "HEAD" && std::string(r.method) == "GET")) method_ok = true;
@@ -213,6 +230,27 @@ Response handle(const Request& req, TwinPort& twin) {
   if (req.path == "/api/whatif") {
     Response r;
     r.body = twin.whatif_json();
+    return r;
+  }
+  if (clip_batch >= 0) {
+    const std::string f = twin.whatif_clip(clip_batch, clip_k);
+    if (f.empty()) return error(404, "what-if " + std::to_string(clip_batch) + "-" + std::to_string(clip_k) + " has no clip (yet)", "the clip links GET /api/whatif lists");
+    Response r;
+    r.content_type = "video/mp4";
+    r.file = f;
+    return r;
+  }
+  if (req.path == "/api/log.jsonl") {
+    const std::string f = twin.log_path();
+    if (f.empty()) return error(404, "this twin writes no log file", "GET /api/state");
+    Response r;
+    r.content_type = "application/x-ndjson";
+    r.file = f;
+    r.whole_lines = true;
+    std::string name = twin.scenario().name.substr(0, 80);  // a header's value: only safe characters
+    for (char& c : name)
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.') c = '_';
+    r.headers.push_back({"Content-Disposition", "attachment; filename=\"" + name + "-log.jsonl\""});
     return r;
   }
   if (req.path == "/api/state") {

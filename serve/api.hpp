@@ -8,6 +8,9 @@
 //   GET  /api/state               the whole live state (JSON)
 //   GET  /api/events              server-sent events: "snapshot" (the whole state) first, then "update"s
 //   GET  /api/camera.jpg          the latest rendered camera frame (JPEG; 503 before the first)
+//   GET  /api/log.jsonl           the session's whole message log, as the twin writes it to its file
+//                                 (serve/live_twin.hpp): complete lines only
+//   GET  /api/whatif/B-K/clip.mp4 what-if K of batch B's clip (serve/whatif.hpp; 404 while it has none)
 //   POST /api/speed   {"speed": 0 | 1 | 5 | 20}       0 = paused
 //   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (docs/SCENARIO-FORMAT.md)
 //   POST /api/reset   {} or no body                  back to the scenario's start
@@ -65,6 +68,8 @@ class TwinPort {
   virtual std::string state_json() const = 0;
   virtual std::shared_ptr<const std::vector<std::uint8_t>> camera_jpeg() const = 0;  // nullptr: none yet
   virtual std::string whatif_json() const { return "{\"whatifs\":[]}"; }            // GET /api/whatif
+  virtual std::string log_path() const { return ""; }                             // the log file, "" = none
+  virtual std::string whatif_clip(int /*batch*/, int /*k*/) const { return ""; }  // a clip's file, "" = none
 };
 
 struct Request {
@@ -80,6 +85,10 @@ struct Response {
   std::string content_type = "application/json";
   std::string body;
   bool event_stream = false;  // GET /api/events: the server streams the twin's updates instead
+  // the server sends this file instead of body, up to its last complete line when whole_lines (a
+  // path the twin chose, never one from the request)
+  std::string file;
+  bool whole_lines = false;
   std::vector<std::pair<std::string, std::string>> headers;
 };
 

@@ -1,8 +1,14 @@
 #include "serve/live_twin.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <numbers>
 
 #include "scenarios/observer.hpp"
@@ -26,6 +32,20 @@ constexpr double max_step_wall_s = 0.05;      // wall time spent stepping before
 constexpr std::size_t kept_warnings = 20;
 
 double r3(double v) { return std::round(v * 1000) / 1000; }
+
+// a line of the log file: events.jsonl's form and rounding (scenarios/runner.cpp)
+std::string log_line(const sim::Message& m) {
+  nlohmann::ordered_json j;
+  j["t"] = std::round(m.t * 1e6) / 1e6;
+  j["seq"] = m.seq;
+  j["type"] = std::string(sim::to_string(m.type));
+  j["id"] = m.id;
+  j["from"] = m.from;
+  j["to"] = m.to;
+  j["payload"] = m.payload;
+  j["qak"] = m.qak();
+  return j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+}
 
 json message_json(const sim::Message& m) {
   return {{"t", r3(m.t)}, {"seq", m.seq}, {"type", std::string(sim::to_string(m.type))}, {"id", m.id},
@@ -54,19 +74,40 @@ LiveTwin::LiveTwin(scenarios::ScenarioDef sc, LiveOptions opt) : sc_(std::move(s
   sc_.duration_s = std::max(sc_.duration_s, 1e6);
   sc_.expect.clear();
   speed_ = opt_.speed;
-  whatifs_ = std::make_unique<WhatIfs>("out/whatif/" + sc_.name);
+  whatifs_ = std::make_unique<WhatIfs>("out/whatif/" + sc_.name, opt_.render_backend == "null" ? "" : opt_.clip_program);
+  const std::string dir = opt_.out_dir.empty() ? "out/serve/" + sc_.name : opt_.out_dir;
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  log_path_ = (std::filesystem::path(dir) / "log.jsonl").string();
+  log_fd_ = ::open(log_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const std::string why = log_fd_ < 0 ? std::strerror(errno) : "";
   build_run();
+  if (log_fd_ < 0) {
+    warnings_.push_back("no log file: cannot write " + log_path_ + ": " + why + " (the bus keeps its last messages only)");
+    std::fprintf(stderr, "cargotwin serve: %s\n", warnings_.back().c_str());
+  }
   publish(true);
 }
 
-LiveTwin::~LiveTwin() { stop(); }
+LiveTwin::~LiveTwin() {
+  stop();
+  if (log_fd_ >= 0) ::close(log_fd_);
+}
 
 std::string LiveTwin::whatif_json() const { return whatifs_->json(); }
+std::string LiveTwin::whatif_clip(int batch, int k) const { return whatifs_->clip(batch, k); }
 
 void LiveTwin::build_run() {
   scenarios::RunOptions ro = opt_.run_options;
   ro.record_samples = false;
   ro.system_path = opt_.system_path;
+  if (run_) {
+    // a reset: the old run's last messages, then the mark
+    const auto& log = run_->bus().log();
+    for (; log_published_ < log.size(); ++log_published_)
+      if (log_fd_ >= 0) log_pending_ += log_line(log[log_published_]);
+    if (log_fd_ >= 0) log_pending_ += "{\"reset\":" + std::to_string(generation_ + 1) + "}\n";
+  }
   run_ = std::make_unique<scenarios::Run>(sc_, ro);
   log_published_ = 0;
   sonar_new_.clear();
@@ -212,8 +253,11 @@ json LiveTwin::state(bool full) const {
     }
   }
   j["requests"] = rq;
+  // the last 20 (the run records each one; the page shows the latest)
   j["violations"] = json::array();
-  for (const auto& v : run_->record().violations) j["violations"].push_back({{"t", v.t}, {"what", v.what}});
+  const auto& vs = run_->record().violations;
+  for (std::size_t i = vs.size() > 20 ? vs.size() - 20 : 0; i < vs.size(); ++i) j["violations"].push_back({{"t", vs[i].t}, {"what", vs[i].what}});
+  j["violations_total"] = vs.size();
   j["warnings"] = warnings_;
   if (full) {
     json L;
@@ -246,6 +290,7 @@ void LiveTwin::publish(bool full) {
   json fresh = json::array();
   const auto& log = run_->bus().log();
   for (; log_published_ < log.size(); ++log_published_) {
+    if (log_fd_ >= 0) log_pending_ += log_line(log[log_published_]);
     // the sonar device's readings (20 a second) are the page's sonar chart, not lines of its message list
     if (log[log_published_].id == "sonardata") continue;
     json m = message_json(log[log_published_]);
@@ -253,6 +298,7 @@ void LiveTwin::publish(bool full) {
     messages_.push_back(std::move(m));
     if (messages_.size() > kept_messages) messages_.pop_front();
   }
+  write_log();
   const auto& ws = run_->warnings();
   for (; warnings_seen_ < ws.size(); ++warnings_seen_) warnings_.push_back(ws[warnings_seen_]);
   while (warnings_.size() > kept_warnings) warnings_.pop_front();
@@ -277,6 +323,27 @@ void LiveTwin::publish(bool full) {
     }
   }
   out_cv_.notify_all();
+}
+
+void LiveTwin::write_log() {
+  if (log_fd_ >= 0) {
+    // whole lines, all of them before the next publish; a file that cannot be written is closed
+    std::size_t done = 0;
+    while (done < log_pending_.size()) {
+      const ssize_t n = ::write(log_fd_, log_pending_.data() + done, log_pending_.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        warnings_.push_back(std::string("the log file: ") + std::strerror(errno) + " (" + log_path_ + "); the bus keeps its last messages only");
+        ::close(log_fd_);
+        log_fd_ = -1;
+        break;
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    log_pending_.clear();
+  }
+  // the file has them: the bus keeps a window (hysteresis: erasing the front of the log is linear)
+  if (run_->bus().log().size() > 2 * kept_log) log_published_ -= run_->forget_log(kept_log);
 }
 
 void LiveTwin::render_frame() {

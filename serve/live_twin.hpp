@@ -10,7 +10,14 @@
 //          MaxLoad; LED; sonar; requests; recent messages and sonar readings) as a JSON "snapshot",
 //          and every publish_s of wall time an "update" with what changed and the new messages and
 //          sonar readings; camera frames as JPEG every 1/camera_fps of wall time when rendering works.
-// memory : the run keeps no trace samples; the message history the page gets is bounded.
+// log    : every message of the session goes to out_dir/log.jsonl as it is published (events.jsonl's
+//          form, one JSON object a line, written in whole lines with one write() each, so a reader
+//          never sees half a line; a reset writes {"reset": GENERATION} and the new run's messages,
+//          seq from 1 again, follow); GET /api/log.jsonl downloads it.
+// memory : a session may run for hours, so what grows with time is bounded or on disk: the bus log
+//          keeps its last kept_log messages once they are in the file (Run::forget_log); the run
+//          keeps no trace samples; the page gets the last kept_messages messages, history_s of sonar
+//          readings, the last 20 requests and violations, kept_updates updates; what-ifs: WhatIfs::kept.
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
@@ -36,6 +43,8 @@ struct LiveOptions {
   std::string camera = "overview";
   std::string render_backend = "auto";  // "null": no camera
   std::string system_path;              // a cargo-level plug-in; "" = the built-in cargo logic
+  std::string out_dir;                  // the session's folder (log.jsonl); "" = out/serve/<scenario>
+  std::string clip_program;             // renders the what-ifs' clips (serve/clip.hpp); "" = no clips
   scenarios::RunOptions run_options;    // what every run (and a reset's new one) starts from (serve --wenv)
 };
 
@@ -66,12 +75,16 @@ class LiveTwin final : public TwinPort {
   bool stopping() const { return stop_.load(); }
   std::string renderer_info() const;
   std::string whatif_json() const override;  // serve/whatif.hpp
+  std::string whatif_clip(int batch, int k) const override;
+  std::string log_path() const override { return log_fd_ >= 0 ? log_path_ : ""; }
+  static constexpr std::size_t kept_log = 2000;  // messages the bus keeps (about 100 s of the sonar's readings)
 
  private:
   void loop();
   void build_run();
   void apply(Control& c);
   void publish(bool full);
+  void write_log();  // the new messages to the file, then the bus forgets all but its last kept_log
   nlohmann::json state(bool full) const;  // sim thread only
   void sample_sonar();
   void render_frame();
@@ -111,6 +124,9 @@ class LiveTwin final : public TwinPort {
   std::deque<nlohmann::json> messages_;  // the last messages, for a page that joins late
   std::unique_ptr<class FrameMaker> frames_;
   std::unique_ptr<class WhatIfs> whatifs_;  // forked off run_ by the sim thread (serve/whatif.hpp)
+  std::string log_path_;
+  int log_fd_ = -1;             // the session's log file, written by the sim thread
+  std::string log_pending_;     // lines not yet written (a short write is retried at the next publish)
 };
 
 }  // namespace cargotwin::serve

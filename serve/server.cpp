@@ -2,16 +2,23 @@
 
 #include <optional>
 #include <httplib.h>
+#include <fcntl.h>
+#include <malloc.h>
 #include <signal.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
+#include <filesystem>
 #include <cstdio>
 #include <iostream>
 #include <thread>
 
 #include "serve/api.hpp"
+#include "serve/clip.hpp"
 #include "serve/live_twin.hpp"
 #include "wenv/endpoint.hpp"
 #include "wenv/hold_env.hpp"
@@ -43,13 +50,62 @@ Request to_request(const httplib::Request& r) {
   return q;
 }
 
-void send(const Response& a, httplib::Response& res) {
+void send_headers(const Response& a, httplib::Response& res) {
   res.status = a.status;
   for (const auto& [k, v] : a.headers) res.set_header(k, v);
   res.set_header("Cache-Control", "no-store");
   res.set_header("X-Content-Type-Options", "nosniff");
   res.set_header("Content-Security-Policy", "default-src 'self'; img-src 'self' blob:; style-src 'self'; script-src 'self'; connect-src 'self'");
+}
+
+void send(const Response& a, httplib::Response& res) {
+  send_headers(a, res);
   res.set_content(a.body, a.content_type.c_str());
+}
+
+// a file the twin named (its log, a what-if's clip), streamed in chunks: a log of hours is not
+// copied into memory. whole_lines: up to its last newline at the time of the request, so that a
+// line being written is not sent half
+void send_file(const Response& a, httplib::Response& res) {
+  const int fd = ::open(a.file.c_str(), O_RDONLY | O_CLOEXEC);
+  struct stat st {};
+  if (fd < 0 || fstat(fd, &st) != 0) {
+    if (fd >= 0) ::close(fd);
+    send(error(404, "the file is not there (yet)", "try again shortly"), res);
+    return;
+  }
+  auto size = static_cast<std::size_t>(st.st_size);
+  if (a.whole_lines) {
+    char buf[4096];
+    std::size_t end = size;
+    while (end > 0) {
+      const std::size_t from = end > sizeof buf ? end - sizeof buf : 0;
+      const ssize_t got = pread(fd, buf, end - from, static_cast<off_t>(from));
+      if (got != static_cast<ssize_t>(end - from)) {
+        end = 0;
+        break;
+      }
+      const auto* nl = static_cast<const char*>(memrchr(buf, '\n', end - from));
+      if (nl) {
+        end = from + static_cast<std::size_t>(nl - buf) + 1;
+        break;
+      }
+      end = from;
+    }
+    size = end;
+  }
+  send_headers(a, res);
+  auto shared = std::make_shared<int>(fd);
+  res.set_content_provider(
+      size, a.content_type,
+      [shared](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+        char buf[64 * 1024];
+        const std::size_t n = std::min(length, sizeof buf);
+        const ssize_t got = pread(*shared, buf, n, static_cast<off_t>(offset));
+        if (got <= 0) return false;
+        return sink.write(buf, static_cast<std::size_t>(got));
+      },
+      [shared](bool) { ::close(*shared); });
 }
 
 bool parse_size(const std::string& s, int& w, int& h) {
@@ -110,6 +166,10 @@ struct HttpServer::Impl {
       return;
     }
     const Response a = handle(to_request(req), twin);
+    if (!a.file.empty()) {
+      send_file(a, res);
+      return;
+    }
     if (!a.event_stream) {
       send(a, res);
       return;
@@ -165,6 +225,13 @@ void HttpServer::stop() {
 }
 
 int serve_main(const ServeOptions& o) {
+  if (!o.render_clip.empty()) return render_clip(o.render_clip.at(0), o.render_clip.at(1));
+  // a session runs for hours: with glibc's defaults its RSS kept climbing while the heap in use
+  // stayed flat (measured, tests/serve/soak.py): every HTTP thread got an arena of its own, and
+  // the ~120 kB state copies made each published snapshot and each request kept freed memory in
+  // them. Blocks from 64 kB go to mmap and back to the system when freed; two arenas in all
+  mallopt(M_MMAP_THRESHOLD, 64 * 1024);
+  mallopt(M_ARENA_MAX, 2);
   scenarios::ScenarioDef sc;
   try {
     sc = o.scenario.empty() ? scenarios::default_scenario() : scenarios::load_scenario_file(o.scenario);
@@ -199,6 +266,12 @@ int serve_main(const ServeOptions& o) {
   }
 
   lo.system_path = o.system;
+  lo.out_dir = o.out;
+  {
+    // the what-ifs' clips are rendered by this program, exec'd afresh (serve/clip.hpp)
+    std::error_code ec;
+    lo.clip_program = std::filesystem::read_symlink("/proc/self/exe", ec).string();
+  }
   // --wenv: the WEnv executor in place of the cargo logic, in every run the twin builds (a reset too)
   auto link = std::make_shared<wenv::Link>();
   if (o.wenv) lo.run_options.wheel_controller = [link](const hold::HoldWorld& w) { return wenv::make_hold_executor(link, w); };
@@ -267,6 +340,8 @@ scenarios::ExtraCommand serve_command() {
     s->add_option("--camera-fps", o->camera_fps, "camera frames per wall second (default 4)");
     s->add_option("--size", o->size, "camera picture size WxH (default 640x360)");
     s->add_flag("--no-camera", o->no_camera, "no rendered camera view");
+    s->add_option("--render-clip", o->render_clip, "SCENES.jsonl CLIP.mp4: render a what-if's clip (run by serve itself)")->expected(2)->group("");
+    s->add_option("--out", o->out, "the session's folder: log.jsonl, the whole message log (default out/serve/<scenario>)");
     s->add_option("--system", o->system, "a cargo-level plug-in (.so, sim/system_c.h) instead of the built-in cargo logic");
     s->add_flag("--wenv", o->wenv, "a WEnv client drives the robot instead of the cargo logic (docs/WENV.md)");
     s->add_option("--wenv-ws-port", o->wenv_ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));

@@ -9,6 +9,7 @@
 // exit status: 0 after SIGINT/SIGTERM, 2 bad input (scenario, host, port), 3 the port cannot be bound.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "scenarios/cli.hpp"
 
@@ -24,6 +25,8 @@ struct ServeOptions {
   std::string size = "640x360";
   bool no_camera = false;
   std::string system;         // a cargo-level plug-in (.so); "" = the built-in cargo logic
+  std::vector<std::string> render_clip;  // --render-clip SCENES MP4 (serve/clip.hpp): only that, then exit
+  std::string out;            // the session's folder (log.jsonl); "" = out/serve/<scenario>
   // --wenv: a WEnv client drives the robot (docs/WENV.md) on these ports (0 = any free port)
   bool wenv = false;
   int wenv_ws_port = 8091, wenv_http_port = 8090;

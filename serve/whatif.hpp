@@ -14,6 +14,14 @@
 // the inherited sockets first, blocks every signal, and leaves with _exit. Children run at a
 // lower priority (nice 10), so that the live session keeps its pace; at most max_running at once
 // (a request beyond that is refused); the destructor kills those still running.
+//
+// clips: each child also writes clip.mp4: the overview camera with the HUD, clip_w x clip_h at
+// clip_fps frames per simulated second, from clip_before_s before its fault to clip_after_s after
+// it (or its horizon). Every what-if gets one, passed or failed: a passed one shows how the fault
+// was handled. Bounded cost: at most (clip_before_s + clip_after_s) * clip_fps = 220 small frames a
+// child, without shadows or anti-aliasing. A forked child cannot render (serve/clip.hpp): it writes
+// the scenes and has clip_program (`serve --render-clip`) render them; without a program, OpenGL
+// or ffmpeg there is no clip and clip.txt says why.
 #include <sys/types.h>
 
 #include <chrono>
@@ -35,7 +43,11 @@ class WhatIfs {
   static constexpr int max_running = 16;   // children at once
   static constexpr std::size_t kept = 64;  // what-ifs listed (the oldest finished ones go)
 
-  explicit WhatIfs(std::string out_dir);
+  static constexpr int clip_w = 480, clip_h = 270, clip_fps = 10;
+  static constexpr double clip_before_s = 2, clip_after_s = 20;
+
+  // clip_program: this program's path, run as `clip_program serve --render-clip ...`; "" = no clips
+  explicit WhatIfs(std::string out_dir, std::string clip_program = "");
   ~WhatIfs();
   WhatIfs(const WhatIfs&) = delete;
   WhatIfs& operator=(const WhatIfs&) = delete;
@@ -46,6 +58,8 @@ class WhatIfs {
   void poll();
   // any thread: {"out_dir", "whatifs": [{batch, k, t_fork, delay_s, do, state, passed, why, dir, ...}]}
   std::string json() const;
+  // the clip of what-if k of a batch once it has ended with one; "" otherwise
+  std::string clip(int batch, int k) const;
 
  private:
   struct Item {
@@ -58,10 +72,12 @@ class WhatIfs {
     std::chrono::steady_clock::time_point start;
     double wall_s = 0;
     nlohmann::json verdict;  // from its report.json
+    bool has_clip = false;
   };
   void read_verdict(Item& it, int status);
 
   std::string out_dir_;
+  std::string clip_program_;
   int batches_ = 0;
   mutable std::mutex mu_;     // items_ between the simulation thread and the HTTP threads
   std::deque<Item> items_;

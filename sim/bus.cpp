@@ -1,5 +1,6 @@
 #include "sim/bus.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace cargotwin::sim {
@@ -49,6 +50,17 @@ std::uint64_t Bus::send(MsgType type, std::string id, std::string from, std::str
   queue_.push_back(log_.size() - 1);
   for (auto& f : observers_) f(log_.back());
   return log_.back().seq;
+}
+
+std::size_t Bus::forget(std::size_t keep) {
+  if (log_.size() <= keep) return 0;
+  std::size_t n = log_.size() - keep;
+  // a message still queued stays, with everything after it
+  for (const std::size_t i : queue_) n = std::min(n, i);
+  log_.erase(log_.begin(), log_.begin() + static_cast<std::ptrdiff_t>(n));
+  for (auto& i : queue_) i -= n;
+  forgotten_ += n;
+  return n;
 }
 
 std::size_t Bus::deliver() {

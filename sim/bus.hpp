@@ -71,8 +71,13 @@ class Bus {
   std::size_t deliver();
   bool idle() const { return queue_.empty(); }
 
-  // the whole log, in sequence order; and a hook called for every message as it is logged
+  // the log, in sequence order (all of it unless forget() dropped its start); and a hook called
+  // for every message as it is logged
   const std::vector<Message>& log() const { return log_; }
+  // a run that goes on for hours (`cargotwin serve`, which writes the log to a file as it goes)
+  // keeps only the last `keep` messages, once they are delivered; returns how many it dropped now
+  std::size_t forget(std::size_t keep);
+  std::uint64_t forgotten() const { return forgotten_; }  // messages dropped from the log's start so far
   void on_log(std::function<void(const Message&)> f) { observers_.push_back(std::move(f)); }
 
   static constexpr std::size_t max_per_round = 100000;
@@ -83,6 +88,7 @@ class Bus {
   std::vector<Actor*> actors_;  // attach order = event delivery order
   std::deque<std::size_t> queue_;  // indices into log_
   std::vector<Message> log_;
+  std::uint64_t forgotten_ = 0;
   std::vector<std::function<void(const Message&)>> observers_;
 };
 

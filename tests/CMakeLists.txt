@@ -88,6 +88,18 @@ add_test(NAME serve/e2e-browser
 # alone: it runs the twin in real time beside a browser, and the wall-clock tests of batch must not share the cores with it
 set_tests_properties(serve/e2e-browser PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
+# the soak test of `cargotwin serve` (tests/serve/soak.py): 40 simulated minutes (15 of warm-up) at 20x of a scenario
+# that keeps registering, loading and removing containers; fails when VmRSS grows more than 10 %
+# after the warm-up or the pace falls below 95 % of 20x. Alone: the pace is a wall-clock figure
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME serve/soak COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/serve/soak.py $<TARGET_FILE:cargotwin>
+                                   ${PROJECT_BINARY_DIR}/serve-soak --sim-minutes 40 --warmup-minutes 15)
+else()
+  add_test(NAME serve/soak COMMAND sh -c "echo 'serve/soak: python3 not found (scripts/setup.sh installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(serve/soak PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(serve/soak PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+
 # the built-in cargo logic loaded as the cargo-level plug-in (build/libcargo.so) gives the same
 # events.jsonl, report and state hash as in process, over the whole catalog
 add_test(NAME catalog-as-library

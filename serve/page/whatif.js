@@ -43,6 +43,17 @@
           tr.append(td(`${w.batch}.${w.k}`), td(w.do), td(w.t_fault.toFixed(1)), td(result),
             td(w.state === 'running' ? '' : `${w.loaded ?? 0} loaded, ${w.violations ?? 0} violations${w.why ? ` — ${w.why}` : ''}`),
             td(w.state === 'running' ? '' : `${w.dir}/`));
+          // the child's clip (clip.mp4, served by the twin), or why it has none
+          const c = document.createElement('td');
+          if (w.clip) {
+            const a = document.createElement('a');
+            a.href = w.clip;
+            a.textContent = 'clip';
+            a.target = '_blank';
+            a.dataset.clip = '';
+            c.append(a);
+          } else if (w.clip_note) c.textContent = w.clip_note;
+          tr.append(c);
           return tr;
         }));
         $('whatif-dir').textContent = j.out_dir;

@@ -119,6 +119,18 @@ try {
     if (actors.length === 0 || actors.some((a) => !a.includes('productservice'))) throw new Error(`rows: ${actors.join(',')}`);
     await page.selectOption('#f-actor', '');
   });
+  await step('the whole log downloads from the page: every message so far, in order', async () => {
+    const href = await page.getAttribute('#log-download', 'href');
+    const got = await page.evaluate(async (h) => {
+      const r = await fetch(h);
+      return { status: r.status, disposition: r.headers.get('content-disposition'), text: await r.text() };
+    }, href);
+    if (got.status !== 200 || !/attachment/.test(got.disposition || '')) throw new Error(`GET ${href}: ${got.status} ${got.disposition}`);
+    if (!got.text.endsWith('\n')) throw new Error('the log does not end with a complete line');
+    const lines = got.text.trimEnd().split('\n').map((l) => JSON.parse(l));
+    lines.forEach((m, i) => { if (m.seq !== i + 1) throw new Error(`line ${i + 1} has seq ${m.seq}`); });
+    for (const id of ['sonardata', 'createdProduct', 'movedProduct']) if (!lines.some((m) => m.id === id)) throw new Error(`no ${id} in the log`);
+  });
   await step('LED off before the fault', async () => {
     if ((await led.getAttribute('data-state')) !== 'off') throw new Error('LED is on');
   });
@@ -166,6 +178,15 @@ try {
     if (rows.some((r) => r[2] !== 'motor_fault' || !/loaded/.test(r[5]))) throw new Error(`rows: ${JSON.stringify(rows)}`);
     const t1 = Number(await page.textContent('#simtime'));
     if (!(t1 > t0)) throw new Error(`the live run did not go on: t ${t0} -> ${t1}`);
+    // each what-if's clip: a link on its row, served as an MP4
+    const clips = await page.locator('#whatifs tbody tr a[data-clip]').evaluateAll((as) => as.map((a) => a.getAttribute('href')));
+    if (clips.length !== 3) throw new Error(`${clips.length} clip links (3 wanted): ${JSON.stringify(rows)}`);
+    const got = await page.evaluate(async (href) => {
+      const r = await fetch(href);
+      const b = new Uint8Array(await r.arrayBuffer());
+      return { status: r.status, type: r.headers.get('content-type'), size: b.length, box: String.fromCharCode(...b.slice(4, 8)) };
+    }, clips[0]);
+    if (got.status !== 200 || !/^video\/mp4/.test(got.type) || got.size < 1000 || got.box !== 'ftyp') throw new Error(`the clip ${clips[0]}: ${JSON.stringify(got)}`);
     // a bad request is refused with what is allowed
     await page.fill('#f-whatif input[name="n"]', '99');
     await page.click('#f-whatif button');
