@@ -18,6 +18,11 @@
 //          keeps its last kept_log messages once they are in the file (Run::forget_log); the run
 //          keeps no trace samples; the page gets the last kept_messages messages, history_s of sonar
 //          readings, the last 20 requests and violations, kept_updates updates; what-ifs: WhatIfs::kept.
+//          Still one record per request (the observer's, the cargo service's: a few hundred bytes
+//          each), per delivered container (32 bytes) and per warning: they grow with what the
+//          session does, not with its time. On disk: log.jsonl (~170 bytes a message, ~100 MB in
+//          8 h) and each what-if's folder. serve_main sets glibc's malloc to return large blocks
+//          (serve/server.cpp). tests/serve/soak.py measures it.
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>

@@ -22,6 +22,13 @@ struct FakeTwin final : serve::TwinPort {
   }
   std::string state_json() const override { return R"({"t": 1.5})"; }
   std::shared_ptr<const std::vector<std::uint8_t>> camera_jpeg() const override { return jpg; }
+  std::string log = "/tmp/some-log.jsonl";
+  std::string log_path() const override { return log; }
+  mutable std::vector<std::pair<int, int>> clips_asked;
+  std::string whatif_clip(int batch, int k) const override {
+    clips_asked.push_back({batch, k});
+    return batch == 2 && k == 1 ? "/tmp/clip.mp4" : "";
+  }
 };
 
 serve::Response post(FakeTwin& twin, const std::string& path, const std::string& body, const std::string& type = "application/json") {
@@ -205,4 +212,31 @@ TEST_CASE("serve: reset takes nothing", "[serve]") {
   CHECK(post(twin, "/api/reset", R"({"seed": 3})").status == 400);
   REQUIRE(twin.posted.size() == 2);
   CHECK(std::holds_alternative<serve::Reset>(twin.posted[0]));
+}
+
+TEST_CASE("serve: the whole log and the what-ifs' clips are the twin's files, named by it", "[serve]") {
+  FakeTwin twin;
+  auto r = get(twin, "/api/log.jsonl");
+  CHECK(r.status == 200);
+  CHECK(r.file == twin.log);
+  CHECK(r.whole_lines);
+  CHECK(r.content_type == "application/x-ndjson");
+  twin.log.clear();
+  CHECK(get(twin, "/api/log.jsonl").status == 404);
+
+  r = get(twin, "/api/whatif/2-1/clip.mp4");
+  CHECK(r.status == 200);
+  CHECK(r.file == "/tmp/clip.mp4");
+  CHECK(r.content_type == "video/mp4");
+  CHECK(get(twin, "/api/whatif/2-0/clip.mp4").status == 404);  // no clip (yet)
+  REQUIRE(twin.clips_asked.size() == 2);
+  CHECK(twin.clips_asked[1] == std::pair<int, int>{2, 0});
+  // only B-K with digits reaches the twin: nothing of the path is a file name
+  twin.clips_asked.clear();
+  for (const char* p : {"/api/whatif/../clip.mp4", "/api/whatif/2-/clip.mp4", "/api/whatif/-1/clip.mp4", "/api/whatif/2-1x/clip.mp4",
+                        "/api/whatif/1234567-1/clip.mp4", "/api/whatif/2-1/clip.mp4/", "/api/whatif//clip.mp4", "/api/whatif/2--1/clip.mp4"})
+    CHECK(get(twin, p).status == 404);
+  CHECK(twin.clips_asked.empty());
+  r = post(twin, "/api/whatif/2-1/clip.mp4", "{}");
+  CHECK(r.status == 405);
 }

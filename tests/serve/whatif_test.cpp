@@ -2,6 +2,7 @@
 // validation, and N headless children forked off a run that go on, fire their fault after their
 // delay and leave a report each, while the run they were forked off is untouched.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <chrono>
@@ -13,6 +14,7 @@
 #include "hold/hold_world.hpp"
 #include "scenarios/runner.hpp"
 #include "serve/api.hpp"
+#include "serve/clip.hpp"
 #include "serve/whatif.hpp"
 
 using namespace cargotwin;
@@ -102,4 +104,58 @@ TEST_CASE("what-ifs forked off a run: each fires its fault after its delay and l
     CHECK(std::abs(w["t_fault"].get<double>() - (2.0 + (w["k"] == 0 ? 0.5 : 1.5))) < 0.03);
   }
   CHECK(j["whatifs"][0]["t_fault"] != j["whatifs"][1]["t_fault"]);
+}
+
+TEST_CASE("a live session's run forgets the start of its log, and its message triggers still count every message", "[serve][log]") {
+  // the 300th sonar reading (20 a second: t = 15 s) fires a request, counted across a forget at t = 5 s
+  const auto sc = scenarios::parse_scenario(
+      json::parse(R"({"name": "fl", "duration_s": 100, "products": [{"productId": 17, "name": "p17", "weight": 170}],
+        "timeline": [ { "on": "sonardata", "nth": 300, "do": "request_load", "pid": 17 } ]})"),
+      "<test>");
+  scenarios::Run ref(sc);
+  while (ref.time() < 20) ref.step();
+  scenarios::Run run(sc);
+  while (run.time() < 5) run.step();
+  const auto before = run.bus().log().size();
+  const auto dropped = run.forget_log(10);
+  CHECK(dropped == before - 10);
+  CHECK(run.bus().forgotten() == dropped);
+  CHECK(run.bus().log().size() == 10);
+  CHECK(run.bus().log().front().seq == dropped + 1);
+  while (run.time() < 20) run.step();
+  auto request_t = [](const sim::Bus& b) {
+    for (const auto& m : b.log())
+      if (m.id == "load_product") return m.t;
+    return -1.0;
+  };
+  CHECK(request_t(ref.bus()) > 14.9);
+  CHECK(request_t(run.bus()) == request_t(ref.bus()));
+  CHECK(run.bus().log().back().seq == ref.bus().log().back().seq);
+  CHECK_THROWS_WITH(run.rebase(sc), Catch::Contains("forgot the start of its log"));
+}
+
+TEST_CASE("a what-if's clip: the scenes a forked child writes read back as the same scenes, and a bad line names its key", "[serve][clip]") {
+  scenarios::Run run(scenario());
+  while (run.time() < 2) run.step();
+  const auto line = serve::scene_line(run.scene());
+  const auto back = serve::scene_from_json(json::parse(line));
+  CHECK(serve::scene_line(back) == line);
+  CHECK(back.bodies.size() == run.scene().bodies.size());
+  auto j = json::parse(line);
+  j["hud"].erase("led_on");
+  CHECK_THROWS_WITH(serve::scene_from_json(j), Catch::Contains("led_on"));
+  j = json::parse(line);
+  j["bodies"][0]["shape"] = 7;
+  CHECK_THROWS_WITH(serve::scene_from_json(j), Catch::Contains("shape"));
+  j = json::parse(line);
+  j["robot"] = "here";
+  CHECK_THROWS_WITH(serve::scene_from_json(j), Catch::Contains("robot"));
+  // a file that is not scenes: exit 2, nothing written
+  const auto dir = fs::temp_directory_path() / ("cargotwin-clip-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "bad.jsonl") << "{\"nope\": 1}\n";
+  CHECK(serve::render_clip((dir / "bad.jsonl").string(), (dir / "c.mp4").string()) == 2);
+  CHECK(serve::render_clip((dir / "missing.jsonl").string(), (dir / "c.mp4").string()) == 2);
+  CHECK_FALSE(fs::exists(dir / "c.mp4"));
+  fs::remove_all(dir);
 }
