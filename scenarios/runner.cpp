@@ -461,8 +461,8 @@ void Run::rebase(const ScenarioDef& variant) {
 std::size_t Run::forget_log(std::size_t keep) {
   auto& I = *impl_;
   // the messages the timeline's triggers have not counted yet stay
-  const std::size_t n = I.bus.forget(std::max(keep, I.bus.log().size() - I.log_seen));
-  I.log_seen -= n;
+  const std::size_t n = I.bus.forget(std::max(keep, I.bus.log().size() - I.timeline.log_seen()));
+  I.timeline.log_forgotten(n);
   return n;
 }
 sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }

@@ -44,6 +44,10 @@ class Timeline {
   std::vector<const ActionDef*> tick(double t, const std::vector<sim::Message>& log);
 
   bool spent() const;                   // every action fired and no end left
+  // the log's messages counted so far; after the log's owner dropped its n oldest (Run::forget_log,
+  // never ones not yet counted), log_forgotten(n) keeps the count pointing at the same message
+  std::size_t log_seen() const { return log_seen_; }
+  void log_forgotten(std::size_t n) { log_seen_ -= n; }
   double last_tick() const { return last_tick_t_; }  // -1 before the first tick
 
   // rebase (Run::rebase): the variant's differing actions, counted on the shared log as tick()

@@ -321,6 +321,7 @@ int serve_main(const ServeOptions& o) {
       lo.run_options.system_factory = [env](const hold::HoldWorld& w) { return env->make_system(w); };
       lo.run_options.wheel_controller = [env](const hold::HoldWorld& w) { return env->make_controller(w); };
     }
+  }
   lo.out_dir = o.out;
   {
     // the what-ifs' clips are rendered by this program, exec'd afresh (serve/clip.hpp)
