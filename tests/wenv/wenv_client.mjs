@@ -241,7 +241,11 @@ if (mode === 'plan') {
   check(h.text === '{"endmove":"JSON error","move":"unknown"}', `HTTP bad JSON: ${h.text}`);
   h = await post('{"robotmove":"alarm","time":10}');
   check(h.text === '{"endmove":"true","move":"halt"}', `HTTP alarm: ${h.text}`);
-  check((await c.next()) === '{"endmove":"false","move":"moveBackward-interrupted"}', '  the WebSocket move interrupted');
+  // the endless move may have reached a wall by then: its collision message comes first (the move
+  // goes on pushing until the alarm, as WEnv's does), then the end
+  let end = await c.next();
+  if (end.startsWith('{"collision":"moveBackward"')) end = await c.next();
+  check(end === '{"endmove":"false","move":"moveBackward-interrupted"}', `  the WebSocket move interrupted: ${end}`);
   h = await post('{"robotmove":"alarm","time":10}');
   check(h.text === '{"endmove":"true","move":"haltnoop"}', `HTTP alarm with nothing running: ${h.text}`);
   check(c.sonar > 0, `sonar messages came (${c.sonar})`);
