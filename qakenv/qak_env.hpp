@@ -1,6 +1,6 @@
 #pragma once
 // The twin as the environment of an external QAK system (`--system qak:HOST:PORT`, docs/QAK-WIRE.md
-// §8): the given components a team's cargoservice talks to, on TCP, driving the twin's physical
+// §7): the given components a team's cargoservice talks to, on TCP, driving the twin's physical
 // world, and the test actor that sends it load requests.
 //
 // listens: the basicrobot24 context (actor basicrobot: wire::BasicRobot24's logic over the physical

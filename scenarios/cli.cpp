@@ -87,7 +87,7 @@ RunResult run_wenv(const ScenarioDef& sc, RunOptions opt, wenv::Endpoint& ep, co
 }
 // --- end of `run --wenv` ---
 
-// --- `run --system qak:HOST:PORT` (docs/QAK-WIRE.md §8): an external QAK system under test ---
+// --- `run --system qak:HOST:PORT` (docs/QAK-WIRE.md §7): an external QAK system under test ---
 struct QakArgs {
   std::string listen_host = "127.0.0.1";
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port (printed)

@@ -790,7 +790,7 @@ struct ScenarioParser : Checker {
   }
 
   // "system": {"qak": "HOST:PORT", "cargoservice": NAME} and "handling": "auto" | "commanded"
-  // (docs/QAK-WIRE.md §8); the runner's owner reads them from the raw document
+  // (docs/QAK-WIRE.md §7); the runner's owner reads them from the raw document
   void system_under_test(const json& j) {
     if (j.contains("handling")) {
       const std::string h = string(j["handling"], "/handling");
