@@ -270,7 +270,7 @@ json parse_json_text(const std::string& text, const std::string& file) {
 
 namespace {
 
-// the built-in tf25 layout: docs/SCENARIO-FORMAT.md, "Layout" (also scenarios/layouts/tf25.json)
+// the built-in tf25 layout: docs/SCENARIOS.md, "Layout" (also scenarios/layouts/tf25.json)
 const char* const k_tf25 = R"({
   "name": "tf25",
   "cell_m": 0.5,

@@ -1,6 +1,6 @@
 #pragma once
 // The hold's layout: grid, cell size, HOME, IOPort, slots. Data, never code: every number of the
-// hold comes from a layout file (format: docs/SCENARIO-FORMAT.md, "Layout"); `tf25` is built in.
+// hold comes from a layout file (format: docs/SCENARIOS.md, "Layout"); `tf25` is built in.
 //
 // Grid coordinates are (x, y) = (column, row), origin top-left, y grows down.
 // load_layout_* throw InputError (file, JSON pointer, what is wrong, what is allowed) on bad input.

@@ -1,5 +1,5 @@
 #pragma once
-// The `cargotwin` command: run, batch, validate (docs/SCENARIO-FORMAT.md, "Command line").
+// The `cargotwin` command: run, batch, validate (docs/SCENARIOS.md, "The command").
 // Exit status: 0 every expectation held and no invariant was violated; 1 something failed;
 // 2 the input is invalid (nothing was simulated); 3 an internal error.
 #include <functional>

@@ -1,5 +1,5 @@
 #pragma once
-// Checking a scenario's expectations against what a run produced (docs/SCENARIO-FORMAT.md, "Expectations").
+// Checking a scenario's expectations against what a run produced (docs/SCENARIOS.md, "Expectations").
 //
 // inputs : the parsed expectations (ExpectDef, from scenario.hpp) and the RunRecord of one run.
 // outputs: per expectation {index, passed, text, detail}: `text` renders the expectation on one

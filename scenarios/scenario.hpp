@@ -1,5 +1,5 @@
 #pragma once
-// A scenario (docs/SCENARIO-FORMAT.md, "Scenario") parsed into plain *Def structs with defaults, the way
+// A scenario (docs/SCENARIOS.md, "Top-level keys") parsed into plain *Def structs with defaults, the way
 // MuJoCo keeps a read-only model apart from the state that changes while it runs.
 //
 // inputs : a JSON document, or the path of a scenario file. Paths inside it (a layout file, a
@@ -188,7 +188,7 @@ std::vector<ProductDef> load_products_file(const std::string& path);
 std::vector<ProductDef> parse_products_text(const std::string& text, const std::string& file);
 
 // message ids that `on`, `message`, `robot_halts.after/until` may name: every id the actors log
-// (docs/SYSTEM.md, "The parts", and docs/PROTOCOLS.md). A new message id of an actor must be added here too.
+// (docs/SYSTEM.md, "The parts", and docs/MESSAGES.md). A new message id of an actor must be added here too.
 const std::vector<std::string>& known_message_ids();
 
 // the keys the parser accepts, by place: "scenario", "config", "product", "products_file",

@@ -120,7 +120,7 @@ std::variant<Control, Response> parse_whatif(const json& j, const scenarios::Sce
     w.action = scenarios::parse_action(a, sc, "<request>", "/action");
   } catch (const hold::InputError& e) {
     const auto [what, allow] = split_allowed(e.problem);
-    return error(400, what, allow.empty() ? "see docs/SCENARIO-FORMAT.md, \"Timeline actions\"" : allow, e.pointer.empty() ? "/action" : e.pointer);
+    return error(400, what, allow.empty() ? "see docs/SCENARIOS.md, \"Timeline actions\"" : allow, e.pointer.empty() ? "/action" : e.pointer);
   }
   return Control{std::move(w)};
 }
@@ -169,7 +169,7 @@ std::variant<Control, Response> parse_control(const std::string& path, const std
       return Control{Inject{scenarios::parse_action(a, sc, "<request>", "")}};
     } catch (const hold::InputError& e) {
       const auto [what, allowed] = split_allowed(e.problem);
-      return error(400, what, allowed.empty() ? "see docs/SCENARIO-FORMAT.md, \"Timeline actions\"" : allowed, e.pointer.empty() ? "/" : e.pointer);
+      return error(400, what, allowed.empty() ? "see docs/SCENARIOS.md, \"Timeline actions\"" : allowed, e.pointer.empty() ? "/" : e.pointer);
     }
   }
   if (path == "/api/whatif") return parse_whatif(j, sc);

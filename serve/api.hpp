@@ -12,7 +12,7 @@
 //                                 (serve/live_twin.hpp): complete lines only
 //   GET  /api/whatif/B-K/clip.mp4 what-if K of batch B's clip (serve/whatif.hpp; 404 while it has none)
 //   POST /api/speed   {"speed": 0 | 1 | 5 | 20}       0 = paused
-//   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (docs/SCENARIO-FORMAT.md)
+//   POST /api/action  {"do": ..., parameters}        a timeline action, fired now (docs/SCENARIOS.md)
 //   POST /api/reset   {} or no body                  back to the scenario's start
 //   POST /api/whatif  {"action": {"do": ..., parameters}, "n": 1..8, "delay": [LO, HI], "horizon_s": H}
 //                     fork n headless what-ifs from now (serve/whatif.hpp); GET /api/whatif: their verdicts

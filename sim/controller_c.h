@@ -1,7 +1,7 @@
 /* cargotwin's wheel-level plug-in: a robot controller compiled separately (a shared library) that
  * replaces the twin's motion layer (the basicrobot and the gripper actor): sensors in, wheel and
  * clamp commands out, and messages on the bus under the actor name the twin gives it ("basicrobot":
- * the system under test sends it basicrobot24's requests, see docs/PROTOCOLS.md).
+ * the system under test sends it basicrobot24's requests, see docs/MESSAGES.md).
  * Plain C; with sim/ct_message.h (which it includes) it is all a team needs. docs/PLUGINS.md has a
  * walk-through.
  *

@@ -35,7 +35,7 @@
  * A message sent is logged at once (events.jsonl) and delivered in the same controller tick, after
  * the ones already queued. All strings are UTF-8 and NUL-terminated; the ones the twin passes are
  * valid only during the call. Times are simulated seconds. The twin calls the library from one
- * thread. The message forms the twin's side sends and expects are in docs/PROTOCOLS.md.
+ * thread. The message forms the twin's side sends and expects are in docs/MESSAGES.md.
  *
  * Growing the interface: ct_system_api.size and ct_message.size hold sizeof of the struct the
  * other side was built with; fields are only ever appended, so a reader checks size before reading

@@ -70,7 +70,7 @@ else()
   set_tests_properties(wire/python-client PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 set_tests_properties(wire/python-client PROPERTIES TIMEOUT 120)
-# a course-style client written from docs/PROTOCOLS.md alone (not with the server): every reply string
+# a course-style client written from docs/QAK-WIRE.md alone (not with the server): every reply string
 if(CARGOTWIN_PYTHON3)
   add_test(NAME wire/course-client-demo COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/wire/course_client.py
                                                 --launch $<TARGET_FILE:wire_basicrobot_demo> --port 0 --seconds 100)

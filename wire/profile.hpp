@@ -37,7 +37,7 @@ struct ProfileError : std::runtime_error {
   std::string file, pointer, problem;
 };
 
-// the refusal reasons of the scenario format (docs/SCENARIO-FORMAT.md)
+// the refusal reasons of the scenario format (docs/SCENARIOS.md)
 enum class RefusalReason { unknown_product, overweight, hold_full, productservice_unavailable };
 std::string_view to_string(RefusalReason r);
 std::optional<RefusalReason> refusal_reason_from(std::string_view s);

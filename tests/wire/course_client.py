@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""A course-style client of basicrobot24, written from the wire's description (docs/PROTOCOLS.md,
-docs/QAK-WIRE.md) and not from the twin's code: it talks to whatever listens as basicrobot24 the
+"""A course-style client of basicrobot24, written from the wire's description (docs/QAK-WIRE.md
+§1-4) and not from the twin's code: it talks to whatever listens as basicrobot24 the
 way the course's notebooks do (a socket, one msg(...) line per message, replies read line by line
 on the same connection) and checks every reply string against the forms the real one sends.
 
