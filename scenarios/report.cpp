@@ -74,22 +74,26 @@ std::string state_hash(const hold::HoldWorld& hw, const FinalState& fin, std::si
   return hex64(fnv(h, logical));
 }
 
+std::string event_line(const sim::Message& m) {
+  ordered_json j;
+  j["t"] = m.t;
+  j["seq"] = m.seq;
+  j["type"] = std::string(sim::to_string(m.type));
+  j["id"] = m.id;
+  j["from"] = m.from;
+  j["to"] = m.to;
+  j["payload"] = m.payload;
+  j["qak"] = m.qak();
+  // a payload from a socket may hold bytes that are not UTF-8: written as U+FFFD, never thrown
+  return j.dump(-1, ' ', false, ordered_json::error_handler_t::replace) + "\n";
+}
+
 std::string events_jsonl(const RunRecord& rec) {
   std::string out;
   std::size_t k = 0;  // the outer log's entries go before the first bus message after them
   for (const auto& m : rec.log) {
     for (; k < rec.outer_log.size() && rec.outer_log[k].first < m.t; ++k) out += rec.outer_log[k].second + '\n';
-    ordered_json j;
-    j["t"] = m.t;
-    j["seq"] = m.seq;
-    j["type"] = std::string(sim::to_string(m.type));
-    j["id"] = m.id;
-    j["from"] = m.from;
-    j["to"] = m.to;
-    j["payload"] = m.payload;
-    j["qak"] = m.qak();
-    out += j.dump();
-    out += '\n';
+    out += event_line(m);
   }
   for (; k < rec.outer_log.size(); ++k) out += rec.outer_log[k].second + '\n';
   return out;

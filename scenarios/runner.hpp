@@ -148,6 +148,8 @@ hold::HoldWorldConfig world_config(const ScenarioDef& sc, std::uint64_t seed);
 // the report object (report.json's content) and the other outputs, as text
 std::string report_json(const ScenarioDef& sc, const RunResult& r);
 std::string events_jsonl(const RunRecord& rec);
+// one bus message as a line of events.jsonl (with its '\n'); serve's log file writes the same
+std::string event_line(const sim::Message& m);
 std::string trace_csv(const ScenarioDef& sc, const RunRecord& rec);
 std::string junit_xml(const ScenarioDef& sc, const RunResult& r);
 // writes them all into dir (created if needed); the report last, every file via a temporary name

@@ -33,20 +33,6 @@ constexpr std::size_t kept_warnings = 20;
 
 double r3(double v) { return std::round(v * 1000) / 1000; }
 
-// a line of the log file: events.jsonl's form and rounding (scenarios/runner.cpp)
-std::string log_line(const sim::Message& m) {
-  nlohmann::ordered_json j;
-  j["t"] = std::round(m.t * 1e6) / 1e6;
-  j["seq"] = m.seq;
-  j["type"] = std::string(sim::to_string(m.type));
-  j["id"] = m.id;
-  j["from"] = m.from;
-  j["to"] = m.to;
-  j["payload"] = m.payload;
-  j["qak"] = m.qak();
-  return j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
-}
-
 json message_json(const sim::Message& m) {
   return {{"t", r3(m.t)}, {"seq", m.seq}, {"type", std::string(sim::to_string(m.type))}, {"id", m.id},
           {"from", m.from}, {"to", m.to}, {"payload", m.payload}, {"qak", m.qak()}};
@@ -105,7 +91,7 @@ void LiveTwin::build_run() {
     // a reset: the old run's last messages, then the mark
     const auto& log = run_->bus().log();
     for (; log_published_ < log.size(); ++log_published_)
-      if (log_fd_ >= 0) log_pending_ += log_line(log[log_published_]);
+      if (log_fd_ >= 0) log_pending_ += scenarios::event_line(log[log_published_]);
     if (log_fd_ >= 0) log_pending_ += "{\"reset\":" + std::to_string(generation_ + 1) + "}\n";
   }
   run_ = std::make_unique<scenarios::Run>(sc_, ro);
@@ -290,7 +276,7 @@ void LiveTwin::publish(bool full) {
   json fresh = json::array();
   const auto& log = run_->bus().log();
   for (; log_published_ < log.size(); ++log_published_) {
-    if (log_fd_ >= 0) log_pending_ += log_line(log[log_published_]);
+    if (log_fd_ >= 0) log_pending_ += scenarios::event_line(log[log_published_]);
     // the sonar device's readings (20 a second) are the page's sonar chart, not lines of its message list
     if (log[log_published_].id == "sonardata") continue;
     json m = message_json(log[log_published_]);
