@@ -1,4 +1,8 @@
 cmake_minimum_required(VERSION 3.25)
+# flags of the Release build given on the first configure's command line are the user's: keep them
+if(DEFINED CACHE{CMAKE_CXX_FLAGS_RELEASE})
+  set(CARGOTWIN_RELEASE_FLAGS_SET ON CACHE INTERNAL "")
+endif()
 project(cargotwin VERSION 0.1.0 LANGUAGES C CXX)
 
 # cargotwin: a physics-backed digital twin of the cargoservice hold.
@@ -13,8 +17,16 @@ if(CARGOTWIN_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   message(FATAL_ERROR "CARGOTWIN_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14")
 endif()
 
-if(NOT CMAKE_BUILD_TYPE)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "build type" FORCE)
+# Release at -O2 (the optimisation the golden hashes were made with; -g does not change the code GCC
+# makes) and without debug info, which doubled the compile time of the json-heavy files; configure with
+# -DCMAKE_BUILD_TYPE=RelWithDebInfo to debug.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)
+endif()
+if(NOT CARGOTWIN_RELEASE_FLAGS_SET)
+  set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "flags of the Release build" FORCE)
+  set(CMAKE_C_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "flags of the Release build" FORCE)
+  set(CARGOTWIN_RELEASE_FLAGS_SET ON CACHE INTERNAL "")
 endif()
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -1,7 +1,7 @@
 # per-target flags: warnings on, no contraction of floating-point expressions (determinism), no fast-math.
 # CARGOTWIN_SANITIZE adds ASan + UBSan (any UB aborts the program); CARGOTWIN_FUZZ adds libFuzzer's
 # coverage instrumentation, so that the fuzz targets see inside the libraries they call.
-function(cargotwin_target_options tgt)
+function(cargotwin_flags tgt)
   target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wpedantic -ffp-contract=off -fno-fast-math)
   target_compile_features(${tgt} PUBLIC cxx_std_20)
   if(CARGOTWIN_SANITIZE OR CARGOTWIN_FUZZ)
@@ -10,6 +10,36 @@ function(cargotwin_target_options tgt)
   endif()
   if(CARGOTWIN_FUZZ)
     target_compile_options(${tgt} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
+endfunction()
+
+# Precompiled headers: nlohmann/json reaches almost every file (through sim/controller.hpp, hold/layout.hpp,
+# scenarios/scenario.hpp) and Catch2's single header every test; parsing them was ~2 s of each file's
+# compile. Donor targets precompile them once and every target reuses an artifact made with its own
+# flags: libraries are compiled -fPIC, executables -fPIE (a PCH made with the other is refused), so
+# there is one donor of each kind (and the tests' one with Catch2, an executable too).
+option(CARGOTWIN_PCH "precompile nlohmann/json (and Catch2 for the tests) once for every target" ON)
+set(CARGOTWIN_PCH_HEADERS <nlohmann/json.hpp> <string> <vector> <map> <optional> <functional>)
+if(CARGOTWIN_PCH)
+  add_library(cargotwin_pch OBJECT ${PROJECT_SOURCE_DIR}/cmake/pch.cpp)
+  add_executable(cargotwin_pch_exe ${PROJECT_SOURCE_DIR}/cmake/pch.cpp)
+  foreach(d cargotwin_pch cargotwin_pch_exe)
+    cargotwin_flags(${d})
+    target_precompile_headers(${d} PRIVATE ${CARGOTWIN_PCH_HEADERS})
+  endforeach()
+endif()
+
+function(cargotwin_target_options tgt)
+  cargotwin_flags(${tgt})
+  if(CARGOTWIN_PCH)
+    get_target_property(type ${tgt} TYPE)
+    if(tgt MATCHES "^test_" AND TARGET cargotwin_test_pch)
+      target_precompile_headers(${tgt} REUSE_FROM cargotwin_test_pch)
+    elseif(type STREQUAL "EXECUTABLE")
+      target_precompile_headers(${tgt} REUSE_FROM cargotwin_pch_exe)
+    else()
+      target_precompile_headers(${tgt} REUSE_FROM cargotwin_pch)
+    endif()
   endif()
 endfunction()
 

@@ -8,7 +8,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-asan
 fuzz_seconds="${FUZZ_SECONDS:-60}"
-CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -DCARGOTWIN_SANITIZE=ON -DCARGOTWIN_FUZZ=ON > /dev/null
+# -O1 and line tables: what the sanitizers' own documentation recommends (readable reports, a quicker build)
+CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -DCARGOTWIN_SANITIZE=ON -DCARGOTWIN_FUZZ=ON -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_CXX_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" -DCMAKE_C_FLAGS_RELEASE="-O1 -gline-tables-only -DNDEBUG" > /dev/null
 cmake --build "$build" -j2 --target cargotwin test_sim test_robot test_hold test_scenarios test_render \
   test_plugin_controller test_nan_controller test_wire wire_basicrobot_demo fuzz_scenario fuzz_layout fuzz_products fuzz_payload fuzz_qakline
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"

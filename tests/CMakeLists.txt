@@ -2,6 +2,14 @@ find_package(Catch2 2 REQUIRED)
 include(Catch)
 add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
+# the tests' precompiled headers: the libraries' set and Catch2 (catch_main.cpp itself must not use it:
+# it defines CATCH_CONFIG_MAIN before including Catch2)
+if(CARGOTWIN_PCH)
+  add_executable(cargotwin_test_pch ${PROJECT_SOURCE_DIR}/cmake/pch.cpp)
+  target_link_libraries(cargotwin_test_pch PRIVATE Catch2::Catch2)
+  cargotwin_flags(cargotwin_test_pch)
+  target_precompile_headers(cargotwin_test_pch PRIVATE ${CARGOTWIN_PCH_HEADERS} <catch2/catch.hpp>)
+endif()
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
 foreach(folder sim robot hold render scenarios serve wire wenv qaksys)
@@ -199,4 +207,20 @@ foreach(mode plan loaded)
                    ${PROJECT_BINARY_DIR}/wenv-${mode} ${mode})
   set_tests_properties(wenv/client-${mode} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77
                        WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
+
+# A clean checkout has no timing history (Testing/Temporary/CTestCostData.txt), so ctest -j2 would start
+# the tests in the order they are declared and leave the long, mostly waiting ones (paced to the wall
+# clock) for the end, one beside the other. Their costs (seconds, measured on a quiet 2-core machine)
+# start them first, beside the short CPU-bound ones.
+foreach(tc serve/soak:122 qak/catalog-reject-productservice-unavailable:59 qak/catalog-mongodb-products:49
+           qakenv/load:44 qakenv/hostile:44 catalog-as-library:30 wenv/client-loaded:26 qaksys/e2e-mqtt:21
+           qaksys/e2e-renamed:21 qaksys/e2e-default:21 serve/e2e-browser:18 catalog-golden-hashes:15
+           wenv/client-plan:13 wire/course-client-twin:11)
+  string(REPLACE ":" ";" tc ${tc})
+  list(GET tc 0 tname)
+  list(GET tc 1 tcost)
+  if(TEST ${tname})
+    set_tests_properties(${tname} PROPERTIES COST ${tcost})
+  endif()
 endforeach()
