@@ -28,7 +28,7 @@ std::string dl_error() {
 }
 
 template <class Fn>
-bool bind(void* h, const char* name, Fn& slot, const std::string& lib, std::string* why) {
+bool bind_symbol(void* h, const char* name, Fn& slot, const std::string& lib, std::string* why) {
   dlerror();  // clear: a null from dlsym is an error only if dlerror() then says so
   void* p = dlsym(h, name);
   if (!p) {
@@ -84,7 +84,7 @@ bool load_gl(std::string* why) {
   }
   GlApi api;
   bool ok = true;
-#define CARGOTWIN_GL_BIND(name) ok = ok && bind(h, #name, api.name, lib, why);
+#define CARGOTWIN_GL_BIND(name) ok = ok && bind_symbol(h, #name, api.name, lib, why);
   CARGOTWIN_GL_FUNCTIONS(CARGOTWIN_GL_BIND)
 #undef CARGOTWIN_GL_BIND
   if (!ok) return false;
