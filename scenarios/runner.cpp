@@ -333,6 +333,21 @@ struct Run::Impl {
     next_progress += tty ? 1.0 : std::max(10.0, sc.duration_s / 10);
   }
 
+  // the world's physical events since the last tick, for the timeline's `on` triggers: a container
+  // that has come to rest in a slot's bay (out of the clamp) and was not in one at the last tick
+  std::vector<char> in_slot;  // by container index
+  std::vector<WorldEvent> world_events(double t) {
+    std::vector<WorldEvent> ev;
+    const auto& ks = hw.containers();
+    in_slot.resize(ks.size(), 0);
+    for (std::size_t i = 0; i < ks.size(); ++i) {
+      const bool now = ks[i].present && hw.place(ks[i]).where == hold::ContainerPlace::in_slot;
+      if (now && !in_slot[i]) ev.push_back({"container_stored", t});
+      in_slot[i] = now;
+    }
+    return ev;
+  }
+
   // one iteration of the loop: on a controller tick the timeline, the controller and the bus; then
   // the invariants, the trace and one physics step. False once the run has ended.
   bool step_once() {
@@ -341,7 +356,7 @@ struct Run::Impl {
     const bool tick = clock.is_tick(step);
     if (tick) {
       bus.set_now(t);
-      for (const ActionDef* a : timeline.tick(t, bus.log())) fire(*a, t);
+      for (const ActionDef* a : timeline.tick(t, bus.log(), world_events(t))) fire(*a, t);
       bus.deliver();
     }
     // the environment's devices and motion layer, then the system under test, each at its period

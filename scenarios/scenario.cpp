@@ -248,6 +248,18 @@ struct Checker {
     return s;
   }
 
+  // an `on` trigger: a message id or a physical event of the world
+  std::string trigger_id(const json& v, const std::string& ptr) const {
+    const std::string s = string(v, ptr);
+    if (contains(world_event_ids(), s)) return s;
+    if (!contains(known_message_ids(), s)) {
+      auto all = known_message_ids();
+      all.insert(all.end(), world_event_ids().begin(), world_event_ids().end());
+      fail(ptr, "unknown message id or world event "" + s + """ + one_of_message(s, all));
+    }
+    return s;
+  }
+
   ProductDef product(const json& v, const std::string& ptr) const {
     object(v, ptr, "a product {\"productId\": N, \"name\": S, \"weight\": KG}");
     reject_unknown_keys(v, k_product_keys, file, ptr, " in a product");
@@ -492,7 +504,7 @@ struct ScenarioParser : Checker {
           fail(p + "/" + k, std::string("\"") + k + "\" applies only to an action triggered by \"on\"; allowed with \"at\": "
                                                       "put the time in \"at\"");
     } else {
-      d.on = message_id(a["on"], p + "/on");
+      d.on = trigger_id(a["on"], p + "/on");
       if (a.contains("nth")) d.nth = static_cast<int>(integer(a["nth"], p + "/nth", 1, INT_MAX));
       if (a.contains("delay")) d.delay_s = number(a["delay"], p + "/delay", 0, false);
     }
@@ -889,6 +901,11 @@ const std::vector<std::string>& known_message_ids() {
       "slot_changed", "sonar_changed", "led_changed", "sonardata",
       // the LED device
       "led"};
+  return ids;
+}
+
+const std::vector<std::string>& world_event_ids() {
+  static const std::vector<std::string> ids = {"container_stored"};
   return ids;
 }
 

@@ -190,6 +190,9 @@ std::vector<ProductDef> parse_products_text(const std::string& text, const std::
 // message ids that `on`, `message`, `robot_halts.after/until` may name: every id the actors log
 // (docs/SYSTEM.md, "The parts", and docs/MESSAGES.md). A new message id of an actor must be added here too.
 const std::vector<std::string>& known_message_ids();
+// the physical events of the hold an `on` trigger may name besides a message id (container_stored:
+// a container came to rest in a slot's bay, whoever put it there); seen in the world, never logged
+const std::vector<std::string>& world_event_ids();
 
 // the keys the parser accepts, by place: "scenario", "config", "product", "products_file",
 // "action/<do>", "expect/<form>" (form: request, message, robot_halts, final), "robot_halts", "final"

@@ -25,7 +25,7 @@ void Timeline::inject(ActionDef a, double now) {
 
 void Timeline::end_at(double t, std::function<void()> undo) { ends_.push_back({t, std::move(undo)}); }
 
-std::vector<const ActionDef*> Timeline::tick(double t, const std::vector<sim::Message>& log) {
+std::vector<const ActionDef*> Timeline::tick(double t, const std::vector<sim::Message>& log, const std::vector<WorldEvent>& world) {
   // timed ends first: a fault that ends at this tick is gone before the actions of this tick fire
   for (std::size_t i = 0; i < ends_.size();) {
     if (ends_[i].t <= t + 1e-9) {
@@ -41,6 +41,11 @@ std::vector<const ActionDef*> Timeline::tick(double t, const std::vector<sim::Me
     const auto& m = log[log_seen_];
     for (auto& p : pend_)
       if (!p.fired && p.a->by_message() && p.due < 0 && p.a->on == m.id && ++p.seen == p.a->nth) p.due = m.t + p.a->delay_s;
+  }
+  for (const auto& e : world) {
+    world_seen_.push_back(e);
+    for (auto& p : pend_)
+      if (!p.fired && p.a->by_message() && p.due < 0 && p.a->on == e.id && ++p.seen == p.a->nth) p.due = e.t + p.a->delay_s;
   }
   std::vector<const ActionDef*> due_now;
   for (auto& p : pend_) {
@@ -70,6 +75,9 @@ Timeline::Rebase Timeline::plan_rebase(const std::vector<ActionDef>& variant, co
     if (a.by_message())
       for (std::size_t k = 0; k < log_seen_; ++k)
         if (p.due < 0 && a.on == log[k].id && ++p.seen == a.nth) p.due = log[k].t + a.delay_s;
+    if (a.by_message())
+      for (const auto& e : world_seen_)
+        if (p.due < 0 && a.on == e.id && ++p.seen == a.nth) p.due = e.t + a.delay_s;
     const double due = a.at_s ? *a.at_s : p.due;
     if (due >= 0 && due <= last_tick_t_ + 1e-9)
       throw std::invalid_argument("the variant's timeline action " + std::to_string(i) + " would have fired at t=" + std::to_string(due) +
@@ -89,6 +97,28 @@ void Timeline::apply_rebase(const std::vector<ActionDef>& actions, const Rebase&
     p.due = plan.fresh[k].due;
     p.seen = plan.fresh[k].seen;
   }
+}
+
+BlindUses blind_uses(const ScenarioDef& sc, const std::vector<std::string>& visible) {
+  auto seen = [&](const std::string& id) {
+    return std::find(visible.begin(), visible.end(), id) != visible.end() ||
+           std::find(world_event_ids().begin(), world_event_ids().end(), id) != world_event_ids().end();
+  };
+  BlindUses b;
+  for (const auto& a : sc.timeline)
+    if (a.by_message() && !seen(a.on))
+      b.triggers.push_back("/timeline/" + std::to_string(a.index) + (a.id.empty() ? "" : " (" + a.id + ")") + " is triggered by \"" + a.on +
+                           "\", a message the system keeps to itself: it never crosses the wire, so the action would never fire");
+  for (const auto& e : sc.expect) {
+    std::vector<std::string> ids;
+    if (e.kind == ExpectKind::message) ids = {e.message.message};
+    if (e.kind == ExpectKind::robot_halts) ids = {e.halts.after, e.halts.until};
+    for (const auto& id : ids)
+      if (!id.empty() && !seen(id))
+        b.expectations.push_back("/expect/" + std::to_string(e.index) + " refers to \"" + id +
+                                 "\", a message the system keeps to itself: it never crosses the wire, so this expectation is judged without it");
+  }
+  return b;
 }
 
 }  // namespace cargotwin::scenarios

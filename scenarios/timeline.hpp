@@ -4,7 +4,8 @@
 // (tests/scenarios/timeline_test.cpp runs it on a fake clock and fake messages).
 //
 // inputs : the scenario's actions (`at`, or `on` + nth + delay), actions injected while it runs
-//          (`serve`), the timed ends of faults; at every controller tick its time and the log so far.
+//          (`serve`), the timed ends of faults; at every controller tick its time, the log so far
+//          and the physical events the runner saw in the world since the last tick (WorldEvent).
 // outputs: the actions due at that tick, each once, in timeline order (injected ones after).
 // Resolution: an action fires at the first controller tick at or after its due time; TickClock says
 //          which physics steps are controller ticks (the controller period, in physics steps).
@@ -12,6 +13,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "scenarios/scenario.hpp"
@@ -29,6 +31,14 @@ struct TickClock {
   double time(std::uint64_t step) const { return static_cast<double>(step) * dt; }
 };
 
+// a physical event of the hold (scenario::world_event_ids: container_stored), seen by the runner in
+// the world, not logged by anyone: an `on` trigger that holds with any system under test, in-process
+// or over a wire, because it needs no message of the system
+struct WorldEvent {
+  std::string id;
+  double t = 0;
+};
+
 class Timeline {
  public:
   // the actions must stay where they are while the timeline refers to them (a ScenarioDef's)
@@ -39,9 +49,9 @@ class Timeline {
   // something to do at time t (a fault's end); run at the first tick at or after it, in the order added
   void end_at(double t, std::function<void()> undo);
 
-  // a controller tick at t: runs the ends that are due, counts the log's new messages for `on`
-  // triggers, and returns the actions due now (marked fired)
-  std::vector<const ActionDef*> tick(double t, const std::vector<sim::Message>& log);
+  // a controller tick at t: runs the ends that are due, counts the log's new messages and the new
+  // world events for `on` triggers, and returns the actions due now (marked fired)
+  std::vector<const ActionDef*> tick(double t, const std::vector<sim::Message>& log, const std::vector<WorldEvent>& world = {});
 
   bool spent() const;                   // every action fired and no end left
   // the log's messages counted so far; after the log's owner dropped its n oldest (Run::forget_log,
@@ -82,7 +92,18 @@ class Timeline {
   std::deque<ActionDef> live_;  // injected actions (stable addresses)
   std::vector<TimedEnd> ends_;
   std::size_t log_seen_ = 0;
+  std::vector<WorldEvent> world_seen_;  // every world event so far (a rebase counts them again)
   double last_tick_t_ = -1;
 };
+
+// what of a scenario a system under test over a wire cannot show: `visible` are the message ids its
+// run logs on the bus (qakenv::bus_ids for a qak system); the world's events are always visible.
+// triggers: "/timeline/K" texts of `on` actions that would never fire (an error: the day would not
+// be the day written); expectations: "/expect/K" texts of message and robot_halts expectations on an
+// id never logged (a warning: they are judged, and fail, or hold trivially with a count of 0)
+struct BlindUses {
+  std::vector<std::string> triggers, expectations;
+};
+BlindUses blind_uses(const ScenarioDef& sc, const std::vector<std::string>& visible);
 
 }  // namespace cargotwin::scenarios

@@ -196,6 +196,7 @@ TEST_CASE("schema and parser share the closed sets: actions, message ids, outcom
   const json& defs = schema().at("$defs");
   CHECK(defs.at("action").at("properties").at("do").at("enum").get<std::vector<std::string>>() == action_kinds());
   CHECK(as_set(defs.at("message_id").at("enum").get<std::vector<std::string>>()) == as_set(known_message_ids()));
+  CHECK(as_set(defs.at("world_event").at("enum").get<std::vector<std::string>>()) == as_set(world_event_ids()));
   for (const auto& k : action_kinds()) {
     INFO(k);
     CHECK(defs.at("action_" + k).at("properties").at("do").at("const") == k);

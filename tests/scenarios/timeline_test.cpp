@@ -2,6 +2,7 @@
 // ticks and a hand-written log stand in for the loop and the bus.
 #include <catch2/catch.hpp>
 
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -140,4 +141,52 @@ TEST_CASE("timeline: rebase takes a variant's differing actions that have not fi
   REQUIRE(due.size() == 1);
   CHECK(due[0]->id == "moved");
   CHECK(tl.spent());
+}
+
+TEST_CASE("timeline: world events count for on triggers like messages, and are kept for a rebase", "[timeline]") {
+  std::vector<ActionDef> acts{on("container_stored", 2, 1.0, "r6"), on("loadRefused", 1, 0.5, "x")};
+  Timeline tl(acts);
+  std::vector<Message> log;
+  CHECK(tl.tick(0.0, log, {{"container_stored", 0.0}}).empty());
+  // a message with another id does not count, nor does a world event count for a message trigger
+  log.push_back(msg(0.4, "movedProduct"));
+  CHECK(tl.tick(0.5, log, {{"container_stored", 0.5}}).empty());
+  const auto due = tl.tick(1.5, log);
+  REQUIRE(due.size() == 1);
+  CHECK(due[0]->id == "r6");
+  CHECK(!tl.spent());
+
+  // a rebase counts the world events seen so far: a variant's action on the first stored container
+  // would have fired at 1.0, before this run's last tick
+  std::vector<ActionDef> variant{on("container_stored", 2, 1.0, "r6"), on("container_stored", 1, 1.0, "x")};
+  CHECK_THROWS_AS(tl.plan_rebase(variant, {1}, log), std::invalid_argument);
+  std::vector<ActionDef> later{on("container_stored", 2, 1.0, "r6"), on("container_stored", 2, 5.0, "x")};
+  const auto plan = tl.plan_rebase(later, {1}, log);
+  REQUIRE(plan.fresh.size() == 1);
+  CHECK(plan.fresh[0].due == Approx(5.5));
+}
+
+TEST_CASE("timeline: blind_uses names what a system over a wire cannot show", "[timeline]") {
+  ScenarioDef sc;
+  sc.timeline = {on("movedProduct", 2, 1.0, "r6"), on("container_stored", 4, 2.0, "r7"), on("loadRefused", 3, 2.0, "r8"), at(1.0, "r1")};
+  for (std::size_t i = 0; i < sc.timeline.size(); ++i) sc.timeline[i].index = i;
+  ExpectDef e1, e2, e3;
+  e1.index = 0;
+  e1.kind = ExpectKind::message;
+  e1.message.message = "led_changed";
+  e2.index = 1;
+  e2.kind = ExpectKind::robot_halts;
+  e2.halts.after = "sonar_error";
+  e2.halts.until = "problem_solved";
+  e3.index = 2;
+  e3.kind = ExpectKind::message;
+  e3.message.message = "led";
+  sc.expect = {e1, e2, e3};
+  const auto b = blind_uses(sc, {"loadRefused", "loadedProduct", "led"});
+  REQUIRE(b.triggers.size() == 1);
+  CHECK_THAT(b.triggers[0], Catch::Matchers::Contains("/timeline/0 (r6)") && Catch::Matchers::Contains("movedProduct"));
+  REQUIRE(b.expectations.size() == 3);
+  CHECK_THAT(b.expectations[0], Catch::Matchers::Contains("/expect/0") && Catch::Matchers::Contains("led_changed"));
+  CHECK_THAT(b.expectations[1], Catch::Matchers::Contains("/expect/1") && Catch::Matchers::Contains("sonar_error"));
+  CHECK_THAT(b.expectations[2], Catch::Matchers::Contains("/expect/1") && Catch::Matchers::Contains("problem_solved"));
 }
