@@ -678,4 +678,20 @@ nlohmann::ordered_json QakEnvironment::summary() const {
 
 bool QakEnvironment::requests_answered() const { return impl_->loads_answered >= impl_->loads_sent; }
 
+const std::vector<std::string>& bus_ids(Handling h) {
+  // kept with the bus_send calls above: the test actor's request and its replies, the sonar's
+  // readings, the robot's moves and the motion layer's replies, the alarm, the productservice's
+  // requests and answers, the LED's dispatch; the gripper's only when the system commands it
+  static const std::vector<std::string> automatic = {
+      "load_product", "loadedProduct", "loadRefused", "sonardata", "moverobot", "moverobotdone", "moverobotfailed", "setdirection",
+      "setdirectiondone", "setdirectionfailed", "step", "stepdone", "stepfailed", "cmd", "alarm", "createProduct", "createdProduct",
+      "getProduct", "getProductAnswer", "deleteProduct", "deletedProduct", "getAllProducts", "getAllProductsAnswer", "led"};
+  static const std::vector<std::string> commanded = [] {
+    auto v = automatic;
+    v.insert(v.end(), {"take_container", "containertaken", "takefailed", "release_container", "containerreleased", "releasefailed"});
+    return v;
+  }();
+  return h == Handling::commanded ? commanded : automatic;
+}
+
 }  // namespace cargotwin::qakenv

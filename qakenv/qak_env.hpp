@@ -53,8 +53,9 @@ struct QakConfig {
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port
   std::vector<HostPort> sonar_to;        // more contexts the sonar's events go to
   Handling handling = Handling::automatic;
-  // keep the events.jsonl entries for take_events(); off for a run that goes on for hours
-  // (`cargotwin serve`), whose memory must stay bounded (the counts of summary() go on)
+  // keep the events.jsonl entries for take_events(); off for a run that goes on for hours and
+  // never takes them, whose memory must stay bounded (the counts of summary() go on);
+  // `cargotwin serve` keeps them and takes them at every publish, into its log.jsonl
   bool keep_log = true;
 };
 
@@ -90,5 +91,10 @@ class QakEnvironment {
  private:
   std::unique_ptr<Impl> impl_;
 };
+
+// the ids of the bus messages a run with a qak system logs (the proxies' messages and the
+// environment's replies, docs/QAK-WIRE.md §7): all a scenario's triggers and expectations can see.
+// The system's own messages (move_product, slot_changed, sonar_error, ...) are not among them.
+const std::vector<std::string>& bus_ids(Handling h);
 
 }  // namespace cargotwin::qakenv

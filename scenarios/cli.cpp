@@ -23,6 +23,7 @@
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
 #include "scenarios/sweep.hpp"
+#include "scenarios/timeline.hpp"
 #include "qakenv/qak_env.hpp"
 #include "wire/net.hpp"
 #include "wenv/endpoint.hpp"
@@ -180,6 +181,20 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     std::cerr << "cargotwin: invalid input: a qak system drives the twin's own motion layer; --wenv and --controller do not go with it\n";
     return 2;
   }
+  // what the wire cannot show: a trigger on it would silently never fire (refused), an expectation
+  // on it is judged blind (a warning, in the report too)
+  std::vector<std::string> blind_warnings;
+  if (qak) {
+    const auto blind = blind_uses(sc, qakenv::bus_ids(qcfg.handling));
+    for (const auto& t : blind.triggers)
+      std::cerr << "cargotwin: invalid input: " << sc.file << ": " << t << " with a qak system; allowed: \"at\", a message that crosses the wire ("
+                << "docs/QAK-WIRE.md §7) or a physical event (container_stored)\n";
+    if (!blind.triggers.empty()) return 2;
+    for (const auto& e : blind.expectations) {
+      blind_warnings.push_back("qak: " + e);
+      std::cerr << "cargotwin: warning: " << sc.file << ": " << e << " (a qak system)\n";
+    }
+  }
   RunOptions opt;
   opt.seed = seed;
   opt.controller_path = controller;
@@ -235,6 +250,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
     } else if (qak) {
       try {
         r = run_qak(sc, opt, qcfg, qa.speed);
+        r.warnings.insert(r.warnings.end(), blind_warnings.begin(), blind_warnings.end());
       } catch (const wire::NetError& e) {
         std::cerr << "cargotwin: " << e.what() << "\n";
         return 3;

@@ -284,6 +284,9 @@ void LiveTwin::publish(bool full) {
     messages_.push_back(std::move(m));
     if (messages_.size() > kept_messages) messages_.pop_front();
   }
+  if (opt_.outer_log)
+    for (const auto& line : opt_.outer_log())
+      if (log_fd_ >= 0) log_pending_ += line + "\n";
   write_log();
   const auto& ws = run_->warnings();
   for (; warnings_seen_ < ws.size(); ++warnings_seen_) warnings_.push_back(ws[warnings_seen_]);

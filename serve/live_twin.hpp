@@ -27,6 +27,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -51,6 +52,9 @@ struct LiveOptions {
   std::string out_dir;                  // the session's folder (log.jsonl); "" = out/serve/<scenario>
   std::string clip_program;             // renders the what-ifs' clips (serve/clip.hpp); "" = no clips
   scenarios::RunOptions run_options;    // what every run (and a reset's new one) starts from (serve --wenv)
+  // more log.jsonl lines (whole JSON objects, no newline) that are not bus messages: the QAK wire's
+  // entries (serve --system qak:); drained at every publish, on the run's thread
+  std::function<std::vector<std::string>()> outer_log;
 };
 
 class LiveTwin final : public TwinPort {

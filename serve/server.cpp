@@ -21,6 +21,7 @@
 #include "serve/clip.hpp"
 #include "serve/live_twin.hpp"
 #include "qakenv/qak_env.hpp"
+#include "scenarios/timeline.hpp"
 #include "wenv/endpoint.hpp"
 #include "wire/net.hpp"
 #include "wenv/hold_env.hpp"
@@ -299,7 +300,17 @@ int serve_main(const ServeOptions& o) {
       qc.port_basicrobot = o.port_basicrobot;
       qc.port_productservice = o.port_productservice;
       qc.port_devices = o.port_devices;
-      qc.keep_log = false;
+      // the wire's entries go to the session's log.jsonl at every publish (LiveOptions::outer_log),
+      // so what the environment keeps stays bounded
+      qc.keep_log = true;
+      // what the wire cannot show: a trigger on it would never fire (refused), an expectation on it is
+      // judged blind (a warning), as for `run --system qak:`
+      const auto blind = scenarios::blind_uses(sc, qakenv::bus_ids(qc.handling));
+      for (const auto& t : blind.triggers)
+        std::cerr << "cargotwin: invalid input: " << sc.file << ": " << t << " with a qak system; allowed: \"at\", a message that crosses the wire "
+                  << "(docs/QAK-WIRE.md §7) or a physical event (container_stored)\n";
+      if (!blind.triggers.empty()) return 2;
+      for (const auto& e : blind.expectations) std::cerr << "cargotwin: warning: " << sc.file << ": " << e << " (a qak system)\n";
       for (const auto& s : o.sonar_to) {
         const auto hp = qakenv::parse_host_port(s, why);
         if (!hp) {
@@ -320,6 +331,11 @@ int serve_main(const ServeOptions& o) {
       qakenv::QakEnvironment* env = qak.get();
       lo.run_options.system_factory = [env](const hold::HoldWorld& w) { return env->make_system(w); };
       lo.run_options.wheel_controller = [env](const hold::HoldWorld& w) { return env->make_controller(w); };
+      lo.outer_log = [env] {
+        std::vector<std::string> lines;
+        for (auto& [t, j] : env->take_events()) lines.push_back(j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
+        return lines;
+      };
     }
   }
   lo.out_dir = o.out;
