@@ -119,6 +119,31 @@ foreach(qscen reject-unknown-product reject-productservice-unavailable mongodb-p
   endif()
   set_tests_properties(qak/catalog-${qscen} PROPERTIES TIMEOUT 360)
 endforeach()
+# the default day (scenarios/catalog/default-day.json, ~200 s simulated) with cargotwin qak-system as
+# the system under test over TCP, paced at 1x (qak-system's timers run on the wall clock: its 5 s
+# product timeout against the day's 10 s productservice outage is why no faster pace is honest):
+# the in-process verdict (every expectation), the largest lag printed, and the report's pacing
+# warning present exactly when the lag is over 50 ms. COST: ctest -j starts it first, so the other
+# tests run beside it instead of after it
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME qak/default-day COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qaksys/over_wire.py $<TARGET_FILE:cargotwin>
+                                        ${PROJECT_SOURCE_DIR}/scenarios/catalog/default-day.json ${CMAKE_CURRENT_BINARY_DIR}/qak-default-day
+                                        --timeout 400 --check-pacing)
+else()
+  add_test(NAME qak/default-day COMMAND sh -c "echo 'python3 not found (scripts/setup.sh --tests installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(qak/default-day PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(qak/default-day PROPERTIES TIMEOUT 480 COST 10000)
+# `cargotwin serve --system qak:` with cargotwin qak-system attached, judged through serve's HTTP API
+# (tests/serve/qak_serve.py): the requests' outcomes, the final hold, the wire's entries in log.jsonl
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME serve/qak-system COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/serve/qak_serve.py $<TARGET_FILE:cargotwin>
+                                         ${PROJECT_SOURCE_DIR}/tests/serve/data/qak-one-load.json ${CMAKE_CURRENT_BINARY_DIR}/serve-qak --timeout 150)
+else()
+  add_test(NAME serve/qak-system COMMAND sh -c "echo 'python3 not found (scripts/setup.sh --tests installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(serve/qak-system PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(serve/qak-system PROPERTIES TIMEOUT 240)
 # the course-style client (written from the wire's description alone) against the twin's own
 # basicrobot24 context driving the physical robot, no system attached
 if(CARGOTWIN_PYTHON3)
@@ -140,6 +165,16 @@ foreach(qcase load hostile)
   endif()
   set_tests_properties(qakenv/${qcase} PROPERTIES TIMEOUT 400)
 endforeach()
+# "handling": "commanded": a scripted system that works the clamp itself over the wire (gripper
+# requests on the basicrobot context, tests/qakenv/commanded_peer.py), and a container_stored trigger
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME qakenv/commanded COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qakenv/commanded_peer.py $<TARGET_FILE:cargotwin>
+                                         ${PROJECT_SOURCE_DIR}/tests/qakenv/one-load-commanded.json ${CMAKE_CURRENT_BINARY_DIR}/qakenv-commanded)
+else()
+  add_test(NAME qakenv/commanded COMMAND sh -c "echo 'qakenv: python3 not found (scripts/setup.sh installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(qakenv/commanded PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(qakenv/commanded PROPERTIES TIMEOUT 300)
 
 # libFuzzer targets (CARGOTWIN_FUZZ=ON, clang only)
 if(CARGOTWIN_FUZZ)

@@ -4,8 +4,10 @@
 `cargotwin qak-system --port P ...` pointed at them, configured from the scenario (layout,
 max_load_kg, dfree_cm, product_timeout_s). Needs the twin's side of the wire (run --system qak:).
 
-usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mqtt HOST:PORT] [--timeout S]
+usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mqtt HOST:PORT] [--timeout S] [--check-pacing]
 prints the run's verdict and each expectation; exit status: the run's (0 passed, 1 failed, ...).
+--check-pacing: also print the largest lag behind the wall clock, and fail (exit 1) unless the
+report has its pacing figures and a pacing warning exactly when that lag is over 50 ms.
 The qak-system's log is OUTDIR/qak-system.log.
 """
 import json
@@ -94,6 +96,21 @@ def main():
         print("  violation:", v)
     if "pacing" in r:
         print("  pacing:", json.dumps(r["pacing"]))
+    for w in r.get("warnings", []):
+        print("  warning:", w)
+    if "--check-pacing" in a:
+        p = r.get("pacing", {})
+        if "max_lag_ms" not in p:
+            print("FAIL the report has no pacing.max_lag_ms")
+            return 1
+        lag = p["max_lag_ms"]
+        warned = any(w.startswith("pacing:") for w in r.get("warnings", []))
+        print("largest lag behind the wall clock: %s ms at t=%s s (speed %s); pacing warning %s" % (lag, p.get("max_lag_at_s"), p.get("speed"),
+                                                                                               "present" if warned else "absent"))
+        # the report rounds the lag to 0.1 ms; the warning is decided on the unrounded figure
+        if abs(lag - 50) > 0.1 and warned != (lag > 50):
+            print("FAIL the report's pacing warning must be there exactly when the lag is over 50 ms")
+            return 1
     return rc
 
 
