@@ -120,8 +120,8 @@ foreach(qscen reject-unknown-product reject-productservice-unavailable mongodb-p
   set_tests_properties(qak/catalog-${qscen} PROPERTIES TIMEOUT 360)
 endforeach()
 # the default day (scenarios/catalog/default-day.json, ~200 s simulated) with cargotwin qak-system as
-# the system under test over TCP, paced at 1x (qak-system's timers run on the wall clock: its 5 s
-# product timeout against the day's 10 s productservice outage is why no faster pace is honest):
+# the system under test over TCP, paced at 1x (qak-system's timers run on the wall clock: at 2x its
+# 5 s product timeout and 3 s container wait would last twice as long in the hold's time):
 # the in-process verdict (every expectation), the largest lag printed, and the report's pacing
 # warning present exactly when the lag is over 50 ms. COST: ctest -j starts it first, so the other
 # tests run beside it instead of after it
