@@ -452,6 +452,13 @@ TEST_CASE("invalid timeline actions", "[scenario][errors][timeline]") {
     expect_error(with_action({{"on", "sonar_eror"}, {"do", "remove_container"}}), "/timeline/0/on",
                  "did you mean \"sonar_error\"?");
   }
+  SECTION("a misspelt world event gets the hint too") {
+    expect_error(with_action({{"on", "container_stord"}, {"do", "remove_container"}}), "/timeline/0/on",
+                 "did you mean \"container_stored\"?");
+  }
+  SECTION("a world event is not a message id: no expectation counts it") {
+    expect_error(with_expect({{"message", "container_stored"}}), "/expect/0/message", "unknown message id");
+  }
   SECTION("nth must be >= 1") {
     expect_error(with_action({{"on", "stop"}, {"nth", 0}, {"do", "remove_container"}}), "/timeline/0/nth",
                  "must be an integer >= 1");
