@@ -19,7 +19,7 @@ void on_signal(int) { g_stop.store(true); }
 struct Command::Args {
   std::string host = "127.0.0.1";
   int port = -1;
-  std::string basicrobot = "localhost:8020", productservice = "localhost:8111", devices, mqtt, mqtt_topic = "unibo/qak/events";
+  std::string basicrobot = "localhost:8020", productservice = "localhost:8111", devices, mqtt, mqtt_topic;
   std::string profile, layout = "tf25";
   double max_load_kg = 500, dfree_cm = 30, product_timeout_s = 5, seconds = 0;
   int step_ms = 330;
@@ -36,8 +36,8 @@ CLI::App* Command::add(CLI::App& app) {
   c->add_option("--productservice", a_->productservice, "the productservice's context, HOST:PORT (default localhost:8111)");
   c->add_option("--devices", a_->devices, "the sonar+LED context for the LED dispatches, HOST:PORT (e.g. localhost:8128; default: none)");
   c->add_option("--profile", a_->profile, "a system profile (docs/PROFILES.md): speak its names instead of the built-in ones");
-  c->add_option("--mqtt", a_->mqtt, "an MQTT broker, HOST:PORT: events are published and received there instead of over TCP");
-  c->add_option("--mqtt-topic", a_->mqtt_topic, "the events' topic (default unibo/qak/events)");
+  c->add_option("--mqtt", a_->mqtt, "an MQTT broker, HOST:PORT: events are published and received there instead of over TCP (default: the profile's)");
+  c->add_option("--mqtt-topic", a_->mqtt_topic, "the events' topic (default: the profile's, unibo/qak/events)");
   c->add_option("--layout", a_->layout, "the hold's layout: a layout file or a built-in name (default tf25)");
   c->add_option("--max-load-kg", a_->max_load_kg, "MaxLoad, kg (default 500)")->check(CLI::PositiveNumber);
   c->add_option("--dfree-cm", a_->dfree_cm, "DFREE, cm (default 30)")->check(CLI::PositiveNumber);
@@ -61,8 +61,11 @@ int Command::run() {
     o.productservice = endpoint("--productservice", a_->productservice);
     if (!a_->devices.empty()) o.devices = endpoint("--devices", a_->devices);
     if (!a_->mqtt.empty()) o.mqtt = endpoint("--mqtt", a_->mqtt);
-    o.mqtt_topic = a_->mqtt_topic;
+    if (!a_->mqtt_topic.empty()) o.mqtt_topic = a_->mqtt_topic;
     if (!a_->profile.empty()) o.profile = wire::load_profile_file(a_->profile);
+    // the profile's mqttBroker and eventTopic unless the options say otherwise
+    if (!o.mqtt) o.mqtt = o.profile.mqtt_broker;
+    if (a_->mqtt_topic.empty()) o.mqtt_topic = o.profile.mqtt_topic;
     const hold::LayoutDef l = hold::is_builtin_layout(a_->layout) ? hold::builtin_layout(a_->layout) : hold::load_layout_file(a_->layout);
     o.cargo_config = {{"layout", hold::layout_json(l)},
                       {"max_load_kg", a_->max_load_kg},

@@ -195,7 +195,7 @@ Profile parse_profile(const json& j, const std::string& file) {
   const Checker c{file};
   Profile p = default_profile();
   c.object(j, "", "a profile object (docs/PROFILES.md)");
-  c.keys(j, {"$schema", "name", "description", "cargoservice", "load", "slots", "refusal_reasons", "sonar_events", "led", "contexts"}, "");
+  c.keys(j, {"$schema", "name", "description", "cargoservice", "load", "slots", "refusal_reasons", "sonar_events", "led", "contexts", "mqtt"}, "");
   if (j.contains("name")) p.name = c.string(j["name"], "/name");
   if (j.contains("description")) c.string(j["description"], "/description");
   if (j.contains("cargoservice")) {
@@ -259,6 +259,17 @@ Profile parse_profile(const json& j, const std::string& file) {
     const auto& cs = j["contexts"];
     if (!cs.is_array()) c.fail("/contexts", "must be an array of \"host:port\" strings, got " + describe(cs));
     for (std::size_t i = 0; i < cs.size(); ++i) p.contexts.push_back(c.endpoint(cs[i], "/contexts/" + std::to_string(i)));
+  }
+  if (j.contains("mqtt")) {
+    const auto& m = c.object(j["mqtt"], "/mqtt", "an object {\"broker\": \"host:port\", \"topic\"}");
+    c.keys(m, {"broker", "topic"}, "/mqtt");
+    if (m.contains("broker")) p.mqtt_broker = c.endpoint(m["broker"], "/mqtt/broker");
+    if (m.contains("topic")) {
+      p.mqtt_topic = c.string(m["topic"], "/mqtt/topic");
+      // a topic one publishes on names one topic: MQTT's wildcards and NUL are for subscriptions
+      if (p.mqtt_topic.find_first_of(std::string("+#\0", 3)) != std::string::npos || p.mqtt_topic.size() > 1024)
+        c.fail("/mqtt/topic", "\"" + p.mqtt_topic + "\" is not an event topic; allowed: 1..1024 characters without + # or NUL (e.g. \"unibo/qak/events\")");
+    }
   }
   return p;
 }

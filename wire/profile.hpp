@@ -76,6 +76,9 @@ struct Profile {
   std::string led_actor = "led";
   std::map<LedCmd, MsgForm> led;                                 // no placeholder
   std::vector<Endpoint> contexts;            // other contexts the system declares (the twin accepts TCP there)
+  // the .qak's `mqttBroker "HOST" : PORT eventTopic "T"`: events over that broker instead of TCP
+  std::optional<Endpoint> mqtt_broker;       // none: events over TCP (unless --mqtt)
+  std::string mqtt_topic = "unibo/qak/events";
 };
 
 Profile default_profile();
