@@ -4,9 +4,12 @@
 #include <cctype>
 #include <cmath>
 #include <deque>
+#include <filesystem>
 #include <map>
 #include <numbers>
 #include <stdexcept>
+#include <thread>
+#include <chrono>
 
 #include "hold/auto_handling.hpp"
 #include "hold/gripper.hpp"
@@ -15,7 +18,9 @@
 #include "robot/planner.hpp"
 #include "sim/term.hpp"
 #include "wire/basicrobot24.hpp"
+#include "qakenv/forms.hpp"
 #include "wire/context.hpp"
+#include "wire/mqtt.hpp"
 #include "wire/net.hpp"
 #include "wire/qak.hpp"
 
@@ -85,34 +90,63 @@ wire::RobotDir to_wire(robot::Dir d) {
 const char* to_string(Handling h) { return h == Handling::automatic ? "auto" : "commanded"; }
 
 std::optional<HostPort> parse_host_port(const std::string& text, std::string& why) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0) {
-    why = "\"" + text + "\" is not HOST:PORT (e.g. localhost:8000)";
-    return std::nullopt;
+  auto e = wire::parse_endpoint(text);
+  if (!e) {
+    const auto colon = text.rfind(':');
+    if (colon == std::string::npos || colon == 0) why = "\"" + text + "\" is not HOST:PORT (e.g. localhost:8000)";
+    else why = "the port \"" + text.substr(colon + 1) + "\" in \"" + text + "\" must be an integer 1..65535";
   }
-  HostPort hp;
-  hp.host = text.substr(0, colon);
-  const std::string p = text.substr(colon + 1);
-  if (p.empty() || p.size() > 5 || p.find_first_not_of("0123456789") != std::string::npos || std::stoi(p) < 1 || std::stoi(p) > 65535) {
-    why = "the port \"" + p + "\" in \"" + text + "\" must be an integer 1..65535";
-    return std::nullopt;
-  }
-  hp.port = std::stoi(p);
-  return hp;
+  return e;
 }
 
-bool from_scenario(const nlohmann::json& raw, QakConfig& cfg) {
+std::string configure(const nlohmann::json& raw, const std::string& scenario_file, const QakOptions& cli, QakConfig& cfg, bool& on) {
+  on = false;
   if (raw.contains("handling") && raw["handling"].is_string())
     cfg.handling = raw["handling"] == "commanded" ? Handling::commanded : Handling::automatic;
-  if (!raw.contains("system") || !raw["system"].is_object()) return false;
-  const auto& s = raw["system"];
-  if (s.contains("cargoservice") && s["cargoservice"].is_string()) cfg.cargoservice = s["cargoservice"];
-  if (!s.contains("qak") || !s["qak"].is_string()) return false;
+  const nlohmann::json* s = raw.contains("system") && raw["system"].is_object() ? &raw["system"] : nullptr;
   std::string why;
-  const auto hp = parse_host_port(s["qak"], why);
-  if (!hp) throw std::invalid_argument("/system/qak: " + why);
-  cfg.system = *hp;
-  return true;
+  // the profile first: the keys and options below override what it says
+  if (!cli.profile.empty()) {
+    try {
+      cfg.profile = wire::load_profile_file(cli.profile);
+    } catch (const wire::ProfileError& e) {
+      return std::string("--profile: ") + e.what();
+    }
+    cfg.profile_file = cli.profile;
+    on = true;
+  } else if (s && s->contains("profile") && (*s)["profile"].is_string()) {
+    std::filesystem::path f = (*s)["profile"].get<std::string>();
+    if (f.is_relative()) f = std::filesystem::path(scenario_file).parent_path() / f;
+    try {
+      cfg.profile = wire::load_profile_file(f.string());
+    } catch (const wire::ProfileError& e) {
+      return std::string("/system/profile: ") + e.what();
+    }
+    cfg.profile_file = f.string();
+  }
+  std::optional<HostPort> system;
+  if (s) {
+    on = true;
+    if (s->contains("cargoservice") && (*s)["cargoservice"].is_string()) cfg.profile.actor = (*s)["cargoservice"];
+    if (s->contains("qak") && (*s)["qak"].is_string()) {
+      system = parse_host_port((*s)["qak"], why);
+      if (!system) return "/system/qak: " + why;
+    }
+  }
+  if (cli.system.rfind("qak:", 0) == 0) {
+    system = parse_host_port(cli.system.substr(4), why);
+    if (!system) return "--system " + cli.system + ": " + why;
+    on = true;
+  }
+  if (!on) return cli.mqtt.empty() ? "" : "--mqtt " + cli.mqtt + ": MQTT is for a qak system (--system qak:HOST:PORT, the scenario's \"system\" or --profile)";
+  cfg.system = system ? *system : cfg.profile.cargoservice;
+  cfg.mqtt_topic = cfg.profile.mqtt_topic;
+  cfg.mqtt = cfg.profile.mqtt_broker;
+  if (!cli.mqtt.empty()) {
+    cfg.mqtt = parse_host_port(cli.mqtt, why);
+    if (!cfg.mqtt) return "--mqtt " + cli.mqtt + ": " + why;
+  }
+  return "";
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -372,6 +406,11 @@ struct QakEnvironment::Impl {
   wire::ContextActors robot_ctx{"ctxbasicrobot", {"basicrobot"}};
   wire::ContextActors products_ctx{"ctxproductservice", {"productservice"}};
   wire::ContextActors devices_ctx{"ctxdevices", {"led", "sonar"}};
+  // the profile's other contexts: listener id -> "context HOST:PORT" (they accept and log)
+  std::map<int, std::string> standins;
+  // events over MQTT (cfg.mqtt): the broker's client, and what it said about its connection
+  std::unique_ptr<wire::Mqtt> mqtt;
+  std::size_t mqtt_in = 0, mqtt_out = 0, mqtt_echoes = 0;
   RobotMotion motion{*this};
   std::unique_ptr<wire::BasicRobot24> br24;
 
@@ -401,12 +440,86 @@ struct QakEnvironment::Impl {
     l_products = net.listen(cfg.listen_host, cfg.port_productservice, "productservice");
     l_devices = net.listen(cfg.listen_host, cfg.port_devices, "devices");
     listener_name = {{l_robot, "basicrobot"}, {l_products, "productservice"}, {l_devices, "devices"}};
+    devices_ctx = wire::ContextActors{"ctxdevices", {cfg.profile.led_actor, "sonar"}};
+    // a QAK context starts its actors only once every context its system declares accepts TCP
+    for (const auto& c : standin_contexts(cfg.profile, cfg.system, {cfg.port_basicrobot, cfg.port_productservice, cfg.port_devices})) {
+      const std::string name = "context " + c.host + ":" + std::to_string(c.port);
+      const int l = net.listen(cfg.listen_host, c.port, name);
+      standins[l] = name;
+      listener_name[l] = name;
+    }
+    if (cfg.mqtt) start_mqtt();
     sys = net.connect(cfg.system.host, cfg.system.port, "system");
     conn_context[sys] = "system";
     for (const auto& hp : cfg.sonar_to) {
       const ConnId c = net.connect(hp.host, hp.port, "sonar_to");
       sonar_conns.push_back(c);
       conn_context[c] = "sonar_to " + hp.host + ":" + std::to_string(hp.port);
+    }
+  }
+
+  // the broker's client, subscribed to the system's event topic; the run starts once the broker
+  // acknowledged the subscription (or after 5 s, with a wire_error: the events wait in libmosquitto)
+  void start_mqtt() {
+    const std::string where = cfg.mqtt->host + ":" + std::to_string(cfg.mqtt->port);
+    mqtt = std::make_unique<wire::Mqtt>(cfg.mqtt->host, cfg.mqtt->port, "cargotwin-" + cfg.test_actor + "-" + std::to_string(wire::wall_now_us()),
+                                        std::vector<std::string>{cfg.mqtt_topic});
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (!mqtt->subscribed() && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    mqtt_notes();
+    if (!mqtt->subscribed())
+      error(0, "", "mqtt " + where + ": not subscribed to " + cfg.mqtt_topic + " within 5 s; the run starts, events are retried by libmosquitto");
+  }
+  std::string mqtt_context() const { return "mqtt " + cfg.mqtt_topic; }
+  void mqtt_notes() {
+    for (const auto& n : mqtt->take_notes()) {
+      auto j = entry(n.rfind("connected", 0) == 0 ? "wire_opened" : "wire_closed", 0, wire::wall_now_us());
+      j["context"] = mqtt_context();
+      j["reason"] = n;
+      log(std::move(j));
+    }
+  }
+  void mqtt_publish(const QakMsg& q) {
+    const std::string l = wire::print(q);
+    if (!mqtt->publish(cfg.mqtt_topic, l)) return error(0, "", "mqtt: libmosquitto refused to publish on " + cfg.mqtt_topic + "; not sent", l);
+    ++mqtt_out;
+    ++lines_out;
+    auto j = entry("wire_out", 0, wire::wall_now_us());
+    j["context"] = mqtt_context();
+    j["line"] = l;
+    log(std::move(j));
+  }
+  // the topic's messages: the system's events, as a QAK context reads them (the alarm goes to
+  // basicrobot24, as on its TCP context); our own events coming back are counted, not logged
+  void mqtt_drain() {
+    mqtt_notes();
+    for (const auto& r : mqtt->drain()) {
+      auto p = wire::parse_line(r.line);
+      if (auto* q = std::get_if<QakMsg>(&p); q && q->type == sim::MsgType::event && q->sender == "sonar" && q->id == "sonardata") {
+        ++mqtt_echoes;
+        continue;
+      }
+      ++mqtt_in;
+      ++lines_in;
+      auto j = entry("wire_in", 0, wire::wall_now_us());
+      j["context"] = "mqtt " + r.topic;
+      j["line"] = r.line.size() > 512 ? r.line.substr(0, 512) + "..." : r.line;
+      log(std::move(j));
+      if (auto* e = std::get_if<wire::ParseError>(&p)) {
+        error(0, "", "mqtt " + r.topic + ": " + e->reason + " (column " + std::to_string(e->column) + "); dropped", r.line);
+        continue;
+      }
+      const QakMsg& m = std::get<QakMsg>(p);
+      if (m.type != sim::MsgType::event) {
+        error(0, "", "mqtt " + r.topic + ": a " + std::string(wire::type_name(m.type)) + " on the event topic (only events travel there); dropped", r.line);
+        continue;
+      }
+      if (m.id == "alarm") {
+        bus_send(sim::MsgType::dispatch, "alarm", k_robot, "basicrobot", wire::print(m.content));
+        wire::Output o;
+        br24->handle(m, 0, o);
+        out(o);
+      }
     }
   }
 
@@ -479,12 +592,14 @@ struct QakEnvironment::Impl {
   void on_bus(const sim::Message& m, const std::string& receiver) {
     if (receiver == k_cargoservice) {
       if (m.type == sim::MsgType::request && m.id == "load_product") {
+        auto content = load_request_content(cfg.profile, m.payload);
+        if (auto* why = std::get_if<std::string>(&content)) return error(sys, "", *why + "; not sent");
         QakMsg q;
-        q.id = "load_product";
+        q.id = cfg.profile.load_request.name;
         q.type = sim::MsgType::request;
         q.sender = cfg.test_actor;
-        q.receiver = cfg.cargoservice;
-        q.content = wire_term(m.payload);
+        q.receiver = cfg.profile.actor;
+        q.content = std::get<Term>(content);
         q.seq = ++seq;
         ++loads_sent;
         wire_send(sys, q);
@@ -496,7 +611,9 @@ struct QakEnvironment::Impl {
         q.receiver = "none";
         q.content = wire_term(m.payload);
         q.seq = ++seq;
-        wire_send(sys, q);
+        // a context with an MQTT broker sends its events there instead of over TCP
+        if (mqtt) mqtt_publish(q);
+        else wire_send(sys, q);
         for (const ConnId c : sonar_conns) wire_send(c, q);
       }
       return;
@@ -523,6 +640,7 @@ struct QakEnvironment::Impl {
   // --- wire side ---
   void tick(double t) {
     for (auto& in : net.drain()) handle(in);
+    if (mqtt) mqtt_drain();
     // a productservice request with no answer by now got none (the outage): nothing will come
     while (!products_waiting.empty() && products_waiting.front().t_sent < t - 1e-9) {
       error(products_waiting.front().conn, "", "the productservice is unreachable (the scenario's productservice_outage): the request of " +
@@ -557,6 +675,7 @@ struct QakEnvironment::Impl {
       else error(in.conn, "", "a sonar_to context sent " + m.id + "; the sonar takes nothing; dropped", in.line);
       return;
     }
+    if (standins.count(in.listener)) return;  // a context the twin only stands in for: the line is logged
     const wire::ContextActors& ctx = in.listener == l_robot ? robot_ctx : in.listener == l_products ? products_ctx : devices_ctx;
     const auto routed = ctx.route(m);
     if (routed.route == wire::Route::unknown_receiver) {
@@ -588,14 +707,9 @@ struct QakEnvironment::Impl {
         error(in.conn, "", "the sonar takes no message (it emits sonardata); " + m.id + " is dropped", in.line);
         return;
       }
-      const auto& c = m.content;
-      const bool good = m.type == sim::MsgType::dispatch && m.id == "led" && c.is("led", 1) && c.args[0].kind == Term::Kind::atom &&
-                        (c.args[0].text == "on" || c.args[0].text == "off" || c.args[0].text == "blink");
-      if (!good) {
-        error(in.conn, "", "the led takes the dispatch led(on), led(off) or led(blink); " + wire::print(m) + " is dropped", in.line);
-        return;
-      }
-      bus_send(sim::MsgType::dispatch, "led", k_led, "led", wire::print(c));
+      const auto cmd = led_command(cfg.profile, m);
+      if (auto* why = std::get_if<std::string>(&cmd)) return error(in.conn, "", *why, in.line);
+      bus_send(sim::MsgType::dispatch, "led", k_led, "led", "led(" + std::string(wire::to_string(std::get<wire::LedCmd>(cmd))) + ")");
     }
   }
 
@@ -609,28 +723,14 @@ struct QakEnvironment::Impl {
     bus_send(sim::MsgType::request, m.id, k_gripper, "gripper", bus_payload(m.content));
   }
 
-  // what the system's context sends the test actor
+  // what the system's context sends the test actor: judged by the profile, on the bus canonically
   void on_system(const QakMsg& m, const std::string& line) {
-    const bool loaded = m.id == "loadedProduct", refused = m.id == "loadRefused";
-    if (m.type != sim::MsgType::reply || (!loaded && !refused)) {
-      error(sys, "", "the test actor takes only the replies loadedProduct: slot(S) and loadRefused: refused(R); " + m.id + " (" +
-                         std::string(wire::type_name(m.type)) + ") is dropped",
-            line);
-      return;
-    }
-    Term c = m.content;
-    if (c.is(m.id, 1)) c = c.args[0];  // loadedProduct(slot(S)): the reply's name around it
-    const char* want = loaded ? "slot" : "refused";
-    if (!c.is(want, 1)) {
-      error(sys, "", m.id + "'s payload is " + wire::print(m.content) + "; expected " + want + "(X); dropped", line);
-      return;
-    }
-    if (loads_answered >= loads_sent) {
-      error(sys, "", m.id + " answers no load_product (every one sent has its reply); dropped", line);
-      return;
-    }
+    const auto r = judge_load_reply(cfg.profile, m);
+    if (auto* why = std::get_if<std::string>(&r)) return error(sys, "", *why, line);
+    const auto& b = std::get<BusReply>(r);
+    if (loads_answered >= loads_sent) return error(sys, "", m.id + " answers no load request (every one sent has its reply); dropped", line);
     ++loads_answered;
-    bus_send(sim::MsgType::reply, m.id, k_cargoservice, "client", std::string(want) + "(" + c.args[0].name_text() + ")");
+    bus_send(sim::MsgType::reply, b.id, k_cargoservice, "client", b.payload);
   }
 };
 
@@ -640,9 +740,11 @@ QakEnvironment::QakEnvironment(QakConfig cfg) : impl_(std::make_unique<Impl>(std
 QakEnvironment::~QakEnvironment() = default;
 
 std::vector<std::pair<std::string, int>> QakEnvironment::listening() const {
-  return {{"basicrobot", impl_->net.port(impl_->l_robot)},
-          {"productservice", impl_->net.port(impl_->l_products)},
-          {"devices", impl_->net.port(impl_->l_devices)}};
+  std::vector<std::pair<std::string, int>> v{{"basicrobot", impl_->net.port(impl_->l_robot)},
+                                              {"productservice", impl_->net.port(impl_->l_products)},
+                                              {"devices", impl_->net.port(impl_->l_devices)}};
+  for (const auto& [l, name] : impl_->standins) v.emplace_back(name, impl_->net.port(l));
+  return v;
 }
 const QakConfig& QakEnvironment::config() const { return impl_->cfg; }
 
@@ -666,6 +768,15 @@ nlohmann::ordered_json QakEnvironment::summary() const {
   nlohmann::ordered_json j;
   j["system"] = impl_->cfg.system.host + ":" + std::to_string(impl_->cfg.system.port);
   j["handling"] = to_string(impl_->cfg.handling);
+  j["profile"] = impl_->cfg.profile.name;
+  if (!impl_->cfg.profile_file.empty()) j["profile_file"] = impl_->cfg.profile_file;
+  if (impl_->mqtt) {
+    j["mqtt"] = {{"broker", impl_->cfg.mqtt->host + ":" + std::to_string(impl_->cfg.mqtt->port)},
+                 {"topic", impl_->cfg.mqtt_topic},
+                 {"published", impl_->mqtt_out},
+                 {"received", impl_->mqtt_in},
+                 {"own_events_back", impl_->mqtt_echoes}};
+  }
   for (const auto& [name, port] : listening()) j["ports"][name] = port;
   j["lines_in"] = impl_->lines_in;
   j["lines_out"] = impl_->lines_out;

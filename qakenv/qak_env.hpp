@@ -3,12 +3,15 @@
 // §7): the given components a team's cargoservice talks to, on TCP, driving the twin's physical
 // world, and the test actor that sends it load requests.
 //
+// names  : the profile's (wire/profile.hpp, qakenv/forms.hpp); the bus keeps the canonical forms.
 // listens: the basicrobot24 context (actor basicrobot: wire::BasicRobot24's logic over the physical
 //          robot, through RobotMotion below; actor gripper when handling is commanded), the
 //          productservice context (the environment's hold::ProductService, its outage included), the
-//          devices context (actor led: hold::Led; actor sonar: takes nothing).
-// connects: to the system's context as the test actor (load_product requests, their replies), and
-//          to every sonar_to context (sonardata events).
+//          devices context (actor led, the profile's LED actor: hold::Led; actor sonar: takes
+//          nothing), and every other context the profile declares (accepts TCP, logs what comes).
+// connects: to the system's context as the test actor (load requests, their replies), and to
+//          every sonar_to context (sonardata events); with mqtt, to the broker (wire/mqtt.hpp):
+//          sonardata published there, the system's events (alarm) read from it.
 // inside the twin: a sim::System whose actors are the wire's proxies on the bus (cargoservice: what
 //          the bus's client asks of the system, and its replies; qakrobot, qakproducts, qakled,
 //          qakgripper: what came in on the listeners, as bus messages to the environment's actors),
@@ -32,35 +35,49 @@
 #include "hold/hold_world.hpp"
 #include "sim/controller.hpp"
 #include "sim/system.hpp"
+#include "wire/profile.hpp"
 
 namespace cargotwin::qakenv {
 
 enum class Handling { automatic, commanded };
 const char* to_string(Handling h);  // auto | commanded
 
-struct HostPort {
-  std::string host;
-  int port = 0;
-};
+using HostPort = wire::Endpoint;
 // "HOST:PORT" (PORT 1..65535, HOST not empty); nullopt and `why` says what is wrong
 std::optional<HostPort> parse_host_port(const std::string& text, std::string& why);
 
 struct QakConfig {
   HostPort system;                       // the system's context: the test actor connects to it
-  std::string cargoservice = "cargoservice";  // the actor there that takes load_product
+  // the names on the wire (docs/PROFILES.md): the load request and its replies, slots, reasons,
+  // the LED's dispatches, the declared contexts; profile.actor takes the load requests
+  wire::Profile profile = wire::default_profile();
+  std::string profile_file;              // "" = the built-in default profile
   std::string test_actor = "testactor";
   std::string listen_host = "127.0.0.1";
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port
   std::vector<HostPort> sonar_to;        // more contexts the sonar's events go to
+  // an MQTT broker: the events (sonardata) are published on mqtt_topic instead of going over TCP to
+  // the system, and the system's events (alarm) are read from it
+  std::optional<HostPort> mqtt;
+  std::string mqtt_topic = "unibo/qak/events";
   Handling handling = Handling::automatic;
   // keep the events.jsonl entries for take_events(); off for a run that goes on for hours
   // (`cargotwin serve`), whose memory must stay bounded (the counts of summary() go on)
   bool keep_log = true;
 };
 
-// the scenario's "system" and "handling" keys (validated by the scenario parser) onto cfg;
-// false when the scenario names no qak system
-bool from_scenario(const nlohmann::json& raw, QakConfig& cfg);
+// what the command line says about the qak system (run and serve: docs/QAK-WIRE.md §7)
+struct QakOptions {
+  std::string system;   // "qak:HOST:PORT" (anything else: not a qak system)
+  std::string profile;  // --profile FILE
+  std::string mqtt;     // --mqtt HOST:PORT
+};
+// the scenario's "system" and "handling" keys (validated by the scenario parser; "profile" relative
+// to scenario_file's folder) and the command line onto cfg: the command line wins; the profile gives
+// the system's context and actor unless --system / "qak" / "cargoservice" say otherwise, and the
+// broker unless --mqtt does. on: a qak system is named (--system qak:, "system", or --profile).
+// Returns "" or the error (which option or key, what is wrong).
+std::string configure(const nlohmann::json& raw, const std::string& scenario_file, const QakOptions& cli, QakConfig& cfg, bool& on);
 
 class QakEnvironment {
  public:
@@ -69,7 +86,8 @@ class QakEnvironment {
   QakEnvironment(const QakEnvironment&) = delete;
   QakEnvironment& operator=(const QakEnvironment&) = delete;
 
-  // the listeners as they are up: (context name, port)
+  // the listeners as they are up: (context name, port); a stand-in context's name is
+  // "context HOST:PORT" (as the profile declares it)
   std::vector<std::pair<std::string, int>> listening() const;
   const QakConfig& config() const;
 

@@ -92,6 +92,7 @@ struct QakArgs {
   std::string listen_host = "127.0.0.1";
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;  // 0 = any free port (printed)
   std::vector<std::string> sonar_to;
+  std::string profile, mqtt;  // --profile FILE, --mqtt HOST:PORT ("" = the scenario's / the profile's)
   std::string handling;  // "" = the scenario's (default auto)
   double speed = 1.0;    // > 1 only for tests whose system's timers tolerate it
 };
@@ -101,8 +102,9 @@ struct QakArgs {
 RunResult run_qak(const ScenarioDef& sc, RunOptions opt, const qakenv::QakConfig& cfg, double speed) {
   qakenv::QakEnvironment env(cfg);
   for (const auto& [name, port] : env.listening()) std::printf("cargotwin: qak: listening %s %s:%d\n", name.c_str(), cfg.listen_host.c_str(), port);
-  std::printf("cargotwin: qak: the test actor connects to %s:%d (actor %s), handling %s\n", cfg.system.host.c_str(), cfg.system.port,
-              cfg.cargoservice.c_str(), qakenv::to_string(cfg.handling));
+  std::printf("cargotwin: qak: the test actor connects to %s:%d (actor %s, profile %s), handling %s%s\n", cfg.system.host.c_str(), cfg.system.port,
+              cfg.profile.actor.c_str(), cfg.profile.name.c_str(), qakenv::to_string(cfg.handling),
+              cfg.mqtt ? (", events over MQTT " + cfg.mqtt->host + ":" + std::to_string(cfg.mqtt->port) + " topic " + cfg.mqtt_topic).c_str() : "");
   std::fflush(stdout);
   opt.system_factory = [&env](const hold::HoldWorld& w) { return env.make_system(w); };
   opt.wheel_controller = [&env](const hold::HoldWorld& w) { return env.make_controller(w); };
@@ -134,19 +136,8 @@ RunResult run_qak(const ScenarioDef& sc, RunOptions opt, const qakenv::QakConfig
 // the qak configuration from --system qak:HOST:PORT or the scenario's "system", and the options;
 // "" when there is none, else the error text
 std::string qak_config(const ScenarioDef& sc, const std::string& system, const QakArgs& qa, qakenv::QakConfig& cfg, bool& on) {
-  try {
-    on = qakenv::from_scenario(sc.raw, cfg);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
+  if (std::string e = qakenv::configure(sc.raw, sc.file, {system, qa.profile, qa.mqtt}, cfg, on); !e.empty() || !on) return e;
   std::string why;
-  if (system.rfind("qak:", 0) == 0) {
-    const auto hp = qakenv::parse_host_port(system.substr(4), why);
-    if (!hp) return "--system " + system + ": " + why;
-    cfg.system = *hp;
-    on = true;
-  }
-  if (!on) return "";
   cfg.listen_host = qa.listen_host;
   cfg.port_basicrobot = qa.port_basicrobot;
   cfg.port_productservice = qa.port_productservice;
@@ -357,6 +348,8 @@ int cli_main(int argc, char** argv, const std::vector<ExtraCommand>& extra) {
   run->add_option("--port-productservice", qa.port_productservice, "with a qak: system: the productservice context's port (default 8111; 0 = any, printed)")->check(CLI::Range(0, 65535));
   run->add_option("--port-devices", qa.port_devices, "with a qak: system: the sonar+LED context's port (default 8128; 0 = any, printed)")->check(CLI::Range(0, 65535));
   run->add_option("--sonar-to", qa.sonar_to, "with a qak: system: one more context HOST:PORT the sonar's events go to (repeatable)");
+  run->add_option("--profile", qa.profile, "with a qak: system: the system's profile (docs/PROFILES.md; also names the system's context): its names on the wire");
+  run->add_option("--mqtt", qa.mqtt, "with a qak: system: an MQTT broker HOST:PORT: the twin's events go there, the system's are read there (default: the profile's)");
   run->add_option("--handling", qa.handling, "with a qak: system: auto | commanded (default: the scenario's, else auto)")->check(CLI::IsMember({"auto", "commanded"}));
   run->add_option("--speed", qa.speed, "with a qak: system: simulated seconds per wall second (default 1; more only for a system whose timers tolerate it, e.g. tests)")
       ->check(CLI::Range(0.1, 50.0));

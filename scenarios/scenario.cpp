@@ -9,6 +9,8 @@
 #include <set>
 #include <sstream>
 
+#include "wire/profile.hpp"
+
 namespace cargotwin::scenarios {
 
 using hold::describe_json;
@@ -789,8 +791,8 @@ struct ScenarioParser : Checker {
     for (std::size_t i = 0; i < v.size(); ++i) s.expect.push_back(expectation(v[i], i));
   }
 
-  // "system": {"qak": "HOST:PORT", "cargoservice": NAME} and "handling": "auto" | "commanded"
-  // (docs/QAK-WIRE.md §7); the runner's owner reads them from the raw document
+  // "system": {"qak": "HOST:PORT", "cargoservice": NAME, "profile": FILE} and "handling": "auto" |
+  // "commanded" (docs/QAK-WIRE.md §7); the runner's owner reads them from the raw document
   void system_under_test(const json& j) {
     if (j.contains("handling")) {
       const std::string h = string(j["handling"], "/handling");
@@ -798,19 +800,32 @@ struct ScenarioParser : Checker {
     }
     if (!j.contains("system")) return;
     const json& v = j["system"];
-    object(v, "/system", "an object {\"qak\": \"HOST:PORT\", \"cargoservice\": NAME}");
-    reject_unknown_keys(v, {"qak", "cargoservice"}, file, "/system", " in system");
-    const std::string hp = string(need(v, "qak", "/system", "the system's QAK context as HOST:PORT"), "/system/qak");
-    const auto colon = hp.rfind(':');
-    const std::string port = colon == std::string::npos ? "" : hp.substr(colon + 1);
-    if (colon == std::string::npos || colon == 0 || port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos ||
-        std::stoi(port) < 1 || std::stoi(port) > 65535)
-      fail("/system/qak", "\"" + hp + "\" is not HOST:PORT with a port 1..65535 (e.g. \"localhost:8000\")");
+    object(v, "/system", "an object {\"qak\": \"HOST:PORT\", \"cargoservice\": NAME, \"profile\": FILE}");
+    reject_unknown_keys(v, {"qak", "cargoservice", "profile"}, file, "/system", " in system");
+    if (v.contains("profile")) {
+      // the profile is checked here like the scenario (the run reads it again: qakenv::configure)
+      std::filesystem::path f = string(v["profile"], "/system/profile");
+      if (f.is_relative()) f = (std::filesystem::path(file).parent_path() / f).lexically_normal();
+      try {
+        wire::load_profile_file(f.string());
+      } catch (const wire::ProfileError& e) {
+        // a file that cannot be read is the scenario's mistake; a mistake inside it, the profile's
+        if (e.pointer.empty() && e.problem.rfind("cannot read", 0) == 0) fail("/system/profile", "\"" + f.string() + "\": " + e.problem);
+        throw InputError(e.file, e.pointer, e.problem + " (the system profile named by " + file + " /system/profile; docs/PROFILES.md)");
+      }
+    }
     if (v.contains("cargoservice")) {
       const std::string a = string(v["cargoservice"], "/system/cargoservice");
       if (!(a[0] >= 'a' && a[0] <= 'z') || a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
         fail("/system/cargoservice", "\"" + a + "\" is not a QAK actor name; allowed: a lower-case atom (letters, digits, _; first a-z)");
     }
+    if (v.contains("profile") && !v.contains("qak")) return;  // the profile names the system's context
+    const std::string hp = string(need(v, "qak", "/system", "the system's QAK context as HOST:PORT (or a \"profile\" that names it)"), "/system/qak");
+    const auto colon = hp.rfind(':');
+    const std::string port = colon == std::string::npos ? "" : hp.substr(colon + 1);
+    if (colon == std::string::npos || colon == 0 || port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos ||
+        std::stoi(port) < 1 || std::stoi(port) > 65535)
+      fail("/system/qak", "\"" + hp + "\" is not HOST:PORT with a port 1..65535 (e.g. \"localhost:8000\")");
   }
 
   ScenarioDef parse(const json& j) {

@@ -275,20 +275,9 @@ int serve_main(const ServeOptions& o) {
     qakenv::QakConfig qc;
     std::string why;
     bool on = false;
-    try {
-      on = qakenv::from_scenario(sc.raw, qc);
-    } catch (const std::invalid_argument& e) {
-      std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
+    if (const std::string e = qakenv::configure(sc.raw, sc.file, {o.system, o.profile, o.mqtt}, qc, on); !e.empty()) {
+      std::cerr << "cargotwin: invalid input: " << e << "\n";
       return 2;
-    }
-    if (o.system.rfind("qak:", 0) == 0) {
-      const auto hp = qakenv::parse_host_port(o.system.substr(4), why);
-      if (!hp) {
-        std::cerr << "cargotwin: invalid input: --system " << o.system << ": " << why << "\n";
-        return 2;
-      }
-      qc.system = *hp;
-      on = true;
     }
     if (on) {
       if (o.wenv) {
@@ -402,6 +391,8 @@ scenarios::ExtraCommand serve_command() {
     s->add_option("--port-basicrobot", o->port_basicrobot, "with a qak: system: the basicrobot24 context's port (default 8020; 0 = any, printed)")->check(CLI::Range(0, 65535));
     s->add_option("--port-productservice", o->port_productservice, "with a qak: system: the productservice context's port (default 8111; 0 = any, printed)")->check(CLI::Range(0, 65535));
     s->add_option("--port-devices", o->port_devices, "with a qak: system: the sonar+LED context's port (default 8128; 0 = any, printed)")->check(CLI::Range(0, 65535));
+    s->add_option("--profile", o->profile, "with a qak: system: the system's profile (docs/PROFILES.md): its names on the wire");
+    s->add_option("--mqtt", o->mqtt, "with a qak: system: an MQTT broker HOST:PORT for the events (default: the profile's)");
     s->add_option("--sonar-to", o->sonar_to, "with a qak: system: one more context HOST:PORT the sonar's events go to (repeatable)");
     s->add_flag("--wenv", o->wenv, "a WEnv client drives the robot instead of the cargo logic (docs/WENV.md)");
     s->add_option("--wenv-ws-port", o->wenv_ws_port, "WEnv WebSocket port (default 8091; 0 = any free port, printed)")->check(CLI::Range(0, 65535));

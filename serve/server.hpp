@@ -33,6 +33,7 @@ struct ServeOptions {
   // --system qak:HOST:PORT: an external QAK system (docs/QAK-WIRE.md §7), the twin's contexts on these ports
   int port_basicrobot = 8020, port_productservice = 8111, port_devices = 8128;
   std::vector<std::string> sonar_to;
+  std::string profile, mqtt;  // --profile FILE, --mqtt HOST:PORT (docs/PROFILES.md)
 };
 
 inline constexpr int max_streams = 8;
