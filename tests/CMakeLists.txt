@@ -4,7 +4,7 @@ add_library(cargotwin_catch_main STATIC catch_main.cpp)
 target_link_libraries(cargotwin_catch_main PUBLIC Catch2::Catch2)
 
 # one test executable per source folder, mirroring it: tests/<folder>/*_test.cpp -> test_<folder>
-foreach(folder sim robot hold render scenarios serve wire wenv qaksys)
+foreach(folder sim robot hold render scenarios serve wire wenv qaksys qakenv)
   file(GLOB tsrcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
   if(tsrcs)
     add_executable(test_${folder} ${tsrcs})
@@ -118,6 +118,26 @@ foreach(qscen reject-unknown-product reject-productservice-unavailable mongodb-p
     set_tests_properties(qak/catalog-${qscen} PROPERTIES SKIP_RETURN_CODE 77)
   endif()
   set_tests_properties(qak/catalog-${qscen} PROPERTIES TIMEOUT 360)
+endforeach()
+# the same through the renamed profile on both sides (qak-system --profile renamed.json, the twin
+# with a copy of it whose declared context is on a free port and is probed), over TCP only; and
+# with the events over a real mosquitto started by the test (over_wire.py --mosquitto)
+set(qak_renamed ${PROJECT_SOURCE_DIR}/scenarios/profiles/renamed.json)
+foreach(qcase renamed-reject-unknown-product renamed-mongodb-products mqtt-reject-productservice-unavailable mqtt-mongodb-products)
+  string(REGEX REPLACE "^(renamed|mqtt)-" "" qscen ${qcase})
+  set(qextra --profile ${qak_renamed})
+  if(qcase MATCHES "^mqtt-")
+    list(APPEND qextra --mosquitto)
+  endif()
+  if(CARGOTWIN_PYTHON3 AND (CARGOTWIN_MOSQUITTO OR NOT qcase MATCHES "^mqtt-"))
+    add_test(NAME qak/catalog-${qcase} COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qaksys/over_wire.py $<TARGET_FILE:cargotwin>
+                                               ${PROJECT_SOURCE_DIR}/scenarios/catalog/${qscen}.json ${CMAKE_CURRENT_BINARY_DIR}/qak-${qcase} ${qextra} --timeout 300)
+    set_tests_properties(qak/catalog-${qcase} PROPERTIES SKIP_RETURN_CODE 77)
+  else()
+    add_test(NAME qak/catalog-${qcase} COMMAND sh -c "echo 'python3 or mosquitto not found (scripts/setup.sh --tests installs them)'; [ -n \"$CI\" ] && exit 1; exit 77")
+    set_tests_properties(qak/catalog-${qcase} PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
+  set_tests_properties(qak/catalog-${qcase} PROPERTIES TIMEOUT 360)
 endforeach()
 # the course-style client (written from the wire's description alone) against the twin's own
 # basicrobot24 context driving the physical robot, no system attached

@@ -4,13 +4,22 @@
 `cargotwin qak-system --port P ...` pointed at them, configured from the scenario (layout,
 max_load_kg, dfree_cm, product_timeout_s). Needs the twin's side of the wire (run --system qak:).
 
-usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mqtt HOST:PORT] [--timeout S]
-prints the run's verdict and each expectation; exit status: the run's (0 passed, 1 failed, ...).
-The qak-system's log is OUTDIR/qak-system.log.
+usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mqtt HOST:PORT | --mosquitto] [--timeout S]
+  --profile FILE: both sides speak the profile's names: qak-system gets FILE, the twin a copy of it
+                  whose declared "contexts" are on free ports (tests run in parallel); each such
+                  context is then probed with one line, which must be in the twin's events.jsonl
+                  as a wire_in entry of that context (the twin stands in for it).
+  --mosquitto   : start Debian's mosquitto on a free loopback port (a generated configuration in
+                  OUTDIR) and give both sides --mqtt: the events travel over the broker. Checked:
+                  the twin published its sonardata there (wire_out entries of context "mqtt TOPIC")
+                  and sent none to the system over TCP. Without mosquitto: exit 77, or 1 with env CI.
+prints the run's verdict and each expectation; exit status: the run's (0 passed, 1 failed, ...),
+1 when a check above fails. The qak-system's log is OUTDIR/qak-system.log.
 """
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -46,29 +55,73 @@ def main():
     elif layout.endswith(".json"):
         layout = os.path.join(os.path.dirname(os.path.abspath(scen)), layout)
     port = free_port()
+    profile = opt("--profile")
+    twin_args = []
+    if profile:
+        # the twin's copy: the declared contexts on free ports (a fixed one would collide between tests)
+        doc = json.load(open(profile))
+        doc["contexts"] = ["127.0.0.1:%d" % free_port() for _ in doc.get("contexts", [])]
+        twin_profile = os.path.join(out, "twin-profile.json")
+        json.dump(doc, open(twin_profile, "w"), indent=1)
+        twin_args += ["--profile", twin_profile]
+    broker = None
+    mqtt = opt("--mqtt")
+    if "--mosquitto" in a:
+        broker_bin = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.path.exists("/usr/sbin/mosquitto") else None)
+        if not broker_bin:
+            print("mosquitto not found (scripts/setup.sh --tests installs it)")
+            return 1 if os.environ.get("CI") else 77
+        mport = free_port()
+        conf = os.path.join(out, "mosquitto.conf")
+        with open(conf, "w") as f:
+            f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
+        broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "mosquitto.log"), "w"))
+        mqtt = "127.0.0.1:%d" % mport
+        for _ in range(100):  # until it accepts TCP
+            try:
+                socket.create_connection(("127.0.0.1", mport), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+    if mqtt:
+        twin_args += ["--mqtt", mqtt]
     twin = subprocess.Popen([cargotwin, "run", scen, "--system", "qak:127.0.0.1:%d" % port, "--port-basicrobot", "0",
-                             "--port-productservice", "0", "--port-devices", "0", "--out", os.path.join(out, "run"), "--quiet"],
+                             "--port-productservice", "0", "--port-devices", "0", "--out", os.path.join(out, "run"), "--quiet"] + twin_args,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    ports = {}
-    rx = re.compile(r"^cargotwin: qak: listening (\w+) ([\w.]+):(\d+)")
-    while len(ports) < 3:
+    ports, standins = {}, []
+    rx = re.compile(r"^cargotwin: qak: listening (context \S+|\w+) ([\w.]+):(\d+)")
+    while True:
         line = twin.stdout.readline()
         if not line:
             print("the twin ended before listening:", twin.stderr.read())
             return 3
         m = rx.match(line)
-        if m:
+        if m and m.group(1).startswith("context "):
+            standins.append((m.group(1), int(m.group(3))))
+        elif m:
             ports[m.group(1)] = "%s:%s" % (m.group(2), m.group(3))
+        if line.startswith("cargotwin: qak: the test actor connects"):
+            break
     threading.Thread(target=lambda: [None for _ in twin.stdout], daemon=True).start()
+    failures = []
+    if profile and len(standins) != len(doc.get("contexts", [])):
+        failures.append("the twin listens on %d stand-in contexts, the profile declares %d" % (len(standins), len(doc["contexts"])))
+    # a QAK context connects to every declared context before it starts its actors: one probe line each
+    probes = {}
+    for name, p in standins:
+        probes[name] = "msg(probe,dispatch,prober,gui,probe(%d),1)" % p
+        with socket.create_connection(("127.0.0.1", p), timeout=5) as c:
+            c.sendall((probes[name] + "\n").encode())
+            time.sleep(0.1)
     cmd = [cargotwin, "qak-system", "--port", str(port), "--basicrobot", ports["basicrobot"], "--productservice", ports["productservice"],
            "--devices", ports["devices"], "--layout", layout]
     for k, flag in (("max_load_kg", "--max-load-kg"), ("dfree_cm", "--dfree-cm"), ("product_timeout_s", "--product-timeout-s")):
         if k in cfg:
             cmd += [flag, str(cfg[k])]
-    if opt("--profile"):
-        cmd += ["--profile", opt("--profile")]
-    if opt("--mqtt"):
-        cmd += ["--mqtt", opt("--mqtt")]
+    if profile:
+        cmd += ["--profile", profile]
+    if mqtt:
+        cmd += ["--mqtt", mqtt]
     log = open(os.path.join(out, "qak-system.log"), "w")
     qs = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log)
     t0 = time.time()
@@ -80,6 +133,9 @@ def main():
     wall = time.time() - t0
     qs.send_signal(signal.SIGTERM)
     qrc = qs.wait(timeout=10)
+    if broker:
+        broker.send_signal(signal.SIGTERM)
+        broker.wait(timeout=10)
     err = twin.stderr.read()
     try:
         r = json.load(open(os.path.join(out, "run", "report.json")))
@@ -94,7 +150,35 @@ def main():
         print("  violation:", v)
     if "pacing" in r:
         print("  pacing:", json.dumps(r["pacing"]))
-    return rc
+    if "qak" in r:
+        print("  qak:", json.dumps(r["qak"]))
+    # the wire's side of the checks, from events.jsonl
+    entries = []
+    for line in open(os.path.join(out, "run", "events.jsonl")):
+        e = json.loads(line)
+        if e.get("event", "").startswith("wire_"):
+            entries.append(e)
+    for name, line in probes.items():
+        if not any(e["event"] == "wire_in" and e.get("context") == name and e.get("line") == line for e in entries):
+            failures.append("the probe line sent to the stand-in %s is not in events.jsonl as a wire_in of that context" % name)
+    if mqtt:
+        topic = r.get("qak", {}).get("mqtt", {}).get("topic", "?")
+        pub = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "mqtt " + topic and ",sonardata," in e.get("line", "")]
+        tcp = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "system" and ",sonardata," in e.get("line", "")]
+        print("  mqtt: %d sonardata published on %s, %d sent to the system over TCP" % (len(pub), topic, len(tcp)))
+        if not pub:
+            failures.append("no sonardata published on the broker (wire_out of context mqtt %s)" % topic)
+        if tcp:
+            failures.append("%d sonardata went to the system over TCP although its events travel over MQTT" % len(tcp))
+    if profile:
+        name = json.load(open(profile)).get("load", {}).get("request", {}).get("name")
+        sent = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "system" and e.get("line", "").startswith("msg(%s,request," % name)]
+        print("  %d load requests sent as %s" % (len(sent), name))
+        if name and not sent:
+            failures.append("no load request went out in the profile's name %s" % name)
+    for f in failures:
+        print("  FAIL", f)
+    return rc if not failures else max(rc, 1)
 
 
 if __name__ == "__main__":
