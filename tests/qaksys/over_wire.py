@@ -163,8 +163,8 @@ def main():
             failures.append("the probe line sent to the stand-in %s is not in events.jsonl as a wire_in of that context" % name)
     if mqtt:
         topic = r.get("qak", {}).get("mqtt", {}).get("topic", "?")
-        pub = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "mqtt " + topic and ",sonardata," in e.get("line", "")]
-        tcp = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "system" and ",sonardata," in e.get("line", "")]
+        pub = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "mqtt " + topic and e.get("line", "").startswith("msg(sonardata,")]
+        tcp = [e for e in entries if e["event"] == "wire_out" and e.get("context") == "system" and e.get("line", "").startswith("msg(sonardata,")]
         print("  mqtt: %d sonardata published on %s, %d sent to the system over TCP" % (len(pub), topic, len(tcp)))
         if not pub:
             failures.append("no sonardata published on the broker (wire_out of context mqtt %s)" % topic)

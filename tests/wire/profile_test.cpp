@@ -117,6 +117,13 @@ TEST_CASE("a partial profile keeps the default's values for what it does not say
   CHECK(print(refused_payload(p, RefusalReason::overweight)) == "refused(toomuch)");
   CHECK(print(refused_payload(p, RefusalReason::hold_full)) == "refused(hold_full)");
   CHECK(p.actor == "cargoservice");
+  // no broker unless the profile names one; the course's topic by default
+  CHECK_FALSE(p.mqtt_broker);
+  CHECK(p.mqtt_topic == "unibo/qak/events");
+  const Profile m = parse_profile_text(R"J({"mqtt": {"broker": "broker.local:1884", "topic": "team7/events"}})J", "p.json");
+  REQUIRE(m.mqtt_broker);
+  CHECK(*m.mqtt_broker == Endpoint{"broker.local", 1884});
+  CHECK(m.mqtt_topic == "team7/events");
 }
 
 TEST_CASE("a template without its optional placeholder") {
@@ -136,7 +143,7 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
   };
   const Case cases[] = {
       {"[]", "|must be a profile object (docs/PROFILES.md), got array []"},
-      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\"; allowed here: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, led, contexts"},
+      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\"; allowed here: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, led, contexts, mqtt"},
       {R"J({"name": ""})J", "/name|must be a non-empty string, got \"\""},
       {R"J({"cargoservice": 3})J", "/cargoservice|must be an object {\"context\", \"actor\"}, got number 3"},
       {R"J({"cargoservice": {"host": "x"}})J", "/cargoservice/host|unknown key \"host\"; allowed here: context, actor"},
@@ -175,6 +182,12 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
       {R"J({"contexts": "localhost:8128"})J", "/contexts|must be an array of \"host:port\" strings, got \"localhost:8128\""},
       {R"J({"contexts": ["localhost:8128", "nowhere"]})J",
        "/contexts/1|\"nowhere\" is not host:port; allowed: a host name or address, ':', a port 1..65535 (e.g. \"localhost:8000\")"},
+      {R"J({"mqtt": "localhost:1883"})J", "/mqtt|must be an object {\"broker\": \"host:port\", \"topic\"}, got \"localhost:1883\""},
+      {R"J({"mqtt": {"host": "localhost"}})J", "/mqtt/host|unknown key \"host\"; allowed here: broker, topic"},
+      {R"J({"mqtt": {"broker": "localhost"}})J",
+       "/mqtt/broker|\"localhost\" is not host:port; allowed: a host name or address, ':', a port 1..65535 (e.g. \"localhost:8000\")"},
+      {R"J({"mqtt": {"topic": "unibo/+/events"}})J",
+       "/mqtt/topic|\"unibo/+/events\" is not an event topic; allowed: 1..1024 characters without + # or NUL (e.g. \"unibo/qak/events\")"},
       {R"J({"name": "a", "name": "b"})J", "|the key \"name\" is repeated in one object; allowed: each key once"},
   };
   for (const auto& c : cases) {
