@@ -56,6 +56,11 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
     // sphere rolls on under the braked robot's pitch; a second point joins it, the two fight, and
     // when the old one is dropped the strain kicks the chassis (1-3 cm/s, seen in the manifold's impulses)
     w.friction_anchor = false;
+    // no gyroscopic term: most of the wheel's spin inertia is the rotor's reflected through the gearbox,
+    // which resists the spin relative to the chassis only, and a wheel's gyroscopic torque is internal (the
+    // axle carries it); Bullet's implicit gyroscopic step on this hinged body (axial inertia 10x the
+    // others) slipped the tyres by 12% in a turn in place at 6 rad/s (bench/fidelity_bench)
+    w.gyroscopic = false;
     wheels_[i] = world.add_body(w);
     world.add_hinge(chassis_, wheels_[i], {0, side * p.wheel_half_track_m, p.wheel_radius_m}, {0, 0, 0}, {0, 1, 0}, {0, 1, 0});
   }

@@ -166,6 +166,7 @@ BodyId World::add_body(const BodyDef& def) {
   // dynamic bodies never sleep (sleeping would freeze a robot waiting for a message) unless
   // allow_sleep says so; static ones keep their AABBs, which need no update (see setForceUpdateAllAabbs)
   if (def.mass > 0) slot.body->setActivationState(DISABLE_DEACTIVATION);
+  if (!def.gyroscopic) slot.body->setFlags(slot.body->getFlags() & ~BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY);
   // friction anchors: a sticking contact keeps its anchor point, so a held wheel or a resting box
   // does not creep under a steady sideways load (velocity-only friction lets it drift)
   bool own = false;
@@ -389,6 +390,19 @@ void World::contacts(BodyId id, std::vector<BodyId>& out) const {
     for (auto& e : out) dup = dup || e == o;
     if (!dup) out.push_back(o);
   }
+}
+
+double World::contact_force(BodyId a, BodyId b) const {
+  const auto* pa = impl_->get(a).body.get();
+  const auto* pb = impl_->get(b).body.get();
+  auto& d = impl_->dispatcher;
+  double impulse = 0;
+  for (int i = 0; i < d.getNumManifolds(); ++i) {
+    const auto* m = d.getManifoldByIndexInternal(i);
+    if (!((m->getBody0() == pa && m->getBody1() == pb) || (m->getBody0() == pb && m->getBody1() == pa))) continue;
+    for (int k = 0; k < m->getNumContacts(); ++k) impulse += m->getContactPoint(k).getAppliedImpulse();
+  }
+  return impulse / dt_;
 }
 
 std::vector<BodyId> World::bodies() const {

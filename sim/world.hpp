@@ -56,6 +56,7 @@ struct BodyDef {
   double restitution = 0;
   double linear_damping = 0, angular_damping = 0;
   bool friction_anchor = true;  // sticking contacts keep their anchor (no creep under a steady load)
+  bool gyroscopic = true;       // Bullet's (implicit) gyroscopic torque on the body's own spin
 };
 
 struct Pose {
@@ -137,6 +138,9 @@ class World {
   // bodies in contact with id (contact points with non-negative-impulse), by id
   std::vector<BodyId> contacts(BodyId id) const;
   void contacts(BodyId id, std::vector<BodyId>& out) const;  // the same, into out (cleared first)
+  // the normal force a and b pressed on each other with in the last step, N (the solver's normal
+  // impulses of their contact points over the step; 0 when apart): what a bench weighs contacts with
+  double contact_force(BodyId a, BodyId b) const;
   // every live body, in creation order
   std::vector<BodyId> bodies() const;
 
