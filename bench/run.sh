@@ -9,6 +9,7 @@
 #   (e) batch scaling: the catalog with -j1 and -j2
 #   (f) peak memory of a headless run and of a video run (/usr/bin/time)
 #   and the instruction counts of the default day under callgrind (repeatable on a loaded machine).
+#   It also rewrites docs/FIDELITY.md (fidelity_bench: the robot's physics against closed forms).
 #
 # usage: bench/run.sh [--quick]     (--quick: one repeat of everything, no callgrind: checks the script)
 # env:   BUILD=build  REPEATS=9  BATCH_REPEATS=5  VIDEO_REPEATS=3  CALLGRIND=1  KEEP_TMP=
@@ -28,9 +29,9 @@ TMP=$(mktemp -d /tmp/cargotwin-bench.XXXXXX)
 
 log() { echo "bench: $*" >&2; }
 
-log "building (cargotwin, twin_bench, render_bench) in $BUILD"
+log "building (cargotwin, twin_bench, render_bench, fidelity_bench) in $BUILD"
 [[ -f $BUILD/CMakeCache.txt ]] || cmake -S . -B "$BUILD" >&2
-cmake --build "$BUILD" -j"$(nproc)" --target cargotwin twin_bench render_bench >&2
+cmake --build "$BUILD" -j"$(nproc)" --target cargotwin twin_bench render_bench fidelity_bench >&2
 CT=$BUILD/cargotwin
 
 # median, min and max of the numbers on stdin, printed as "median | min | max" with format $1
@@ -91,6 +92,12 @@ log "twin_bench ($REPEATS repeats)"
 # (d) rendering
 log "render_bench ($VIDEO_REPEATS repeats, frames only: the runs with video are measured above)"
 "$BUILD/render_bench" "$VIDEO_REPEATS" 100 0 >"$TMP/render.txt"
+
+# the robot's physics against closed forms: docs/FIDELITY.md (simulated time only: the load does not change it)
+log "fidelity_bench (docs/FIDELITY.md)"
+FIDELITY_VERDICT="every figure within its tolerance"
+"$BUILD/fidelity_bench" --out docs/FIDELITY.md >"$TMP/fidelity.md" || FIDELITY_VERDICT="some figures outside their tolerance"
+FIDELITY_FAILS=$(grep -c '\*\*FAIL\*\*' "$TMP/fidelity.md" || true)
 
 # instruction counts (callgrind): the default day headless
 CG=""
@@ -207,6 +214,11 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo '```'
   cat "$TMP/render.txt"
   echo '```'
+  echo
+  echo "## The robot's physics against closed forms"
+  echo
+  echo "\`build/fidelity_bench --out docs/FIDELITY.md\` (bench/fidelity_bench.cpp) rewrote [docs/FIDELITY.md](docs/FIDELITY.md):"
+  echo "$FIDELITY_VERDICT ($FIDELITY_FAILS figures marked FAIL). Its figures are simulated, not timed: the machine's load does not change them."
   echo
   if [[ -n $CG ]]; then
     echo "## Instruction counts (callgrind)"

@@ -39,6 +39,11 @@ foreach(f ${catalog_files})
   add_test(NAME catalog/${rel} COMMAND cargotwin run ${f} --out ${PROJECT_BINARY_DIR}/catalog-out/${rel} --quiet)
 endforeach()
 
+# the robot's physics against closed forms (docs/FIDELITY.md, written by the same program in full):
+# the bench's short version exits 1 when a figure leaves its tolerance
+add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
+set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300)
+
 # a controller compiled separately (C, a shared library), loaded by the twin through the C entry point
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
 target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})
