@@ -47,6 +47,14 @@ foreach(f ${catalog_files})
   add_test(NAME catalog/${rel} COMMAND cargotwin run ${f} --out ${PROJECT_BINARY_DIR}/catalog-out/${rel} --quiet)
 endforeach()
 
+# the robot's physics against closed forms (docs/FIDELITY.md, written by the same program in full):
+# the bench's short version exits 1 when a figure leaves its tolerance. DISABLED (ctest lists it as
+# "Not Run (Disabled)"; run it with `ctest -R fidelity` after removing the property, or
+# `build/fidelity_bench --check`) while the loaded robot misses ten of its figures (issue 17, FIDELITY.md):
+# it is to be enabled with the model fix, never by widening a tolerance
+add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
+set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300 DISABLED TRUE)
+
 # a controller compiled separately (C, a shared library), loaded by the twin through the C entry point
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
 target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})
