@@ -50,7 +50,7 @@ endforeach()
 # the robot's physics against closed forms (docs/FIDELITY.md, written by the same program in full):
 # the bench's short version exits 1 when a figure leaves its tolerance. DISABLED (ctest lists it as
 # "Not Run (Disabled)"; run it with `ctest -R fidelity` after removing the property, or
-# `build/fidelity_bench --check`) while the loaded robot misses ten of its figures (issue 17, FIDELITY.md):
+# `build/fidelity_bench --check`) while the robot misses some of its figures (issue 17; the FAIL rows of FIDELITY.md):
 # it is to be enabled with the model fix, never by widening a tolerance
 add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
 set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300 DISABLED TRUE)
