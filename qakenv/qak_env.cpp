@@ -61,25 +61,6 @@ std::string bus_payload(const Term& t) {
   return s + ")";
 }
 
-robot::Dir to_robot(wire::RobotDir d) {
-  switch (d) {
-    case wire::RobotDir::up: return robot::Dir::up;
-    case wire::RobotDir::down: return robot::Dir::down;
-    case wire::RobotDir::left: return robot::Dir::left;
-    case wire::RobotDir::right: return robot::Dir::right;
-  }
-  return robot::Dir::down;
-}
-wire::RobotDir to_wire(robot::Dir d) {
-  switch (d) {
-    case robot::Dir::up: return wire::RobotDir::up;
-    case robot::Dir::down: return wire::RobotDir::down;
-    case robot::Dir::left: return wire::RobotDir::left;
-    case robot::Dir::right: return wire::RobotDir::right;
-  }
-  return wire::RobotDir::down;
-}
-
 }  // namespace
 
 const char* to_string(Handling h) { return h == Handling::automatic ? "auto" : "commanded"; }
@@ -133,10 +114,10 @@ struct QakEnvironment::Impl {
       const double c = w->layout().cell_m;
       p.cell = {static_cast<int>(std::floor(tr.x_m / c)), static_cast<int>(std::floor(tr.y_m / c))};
       const double yaw = std::remainder(tr.yaw_rad, 2 * pi);
-      p.dir = std::abs(yaw) < pi / 4 ? wire::RobotDir::right : std::abs(yaw) > 3 * pi / 4 ? wire::RobotDir::left : yaw > 0 ? wire::RobotDir::down : wire::RobotDir::up;
+      p.dir = std::abs(yaw) < pi / 4 ? sim::Dir::right : std::abs(yaw) > 3 * pi / 4 ? sim::Dir::left : yaw > 0 ? sim::Dir::down : sim::Dir::up;
       return p;
     }
-    wire::CellKind cell(wire::RobotCell c) const override {
+    wire::CellKind cell(sim::GridCell c) const override {
       const auto& L = env_.world->layout();
       if (c.x < 0 || c.y < 0 || c.x >= L.cols || c.y >= L.rows) return wire::CellKind::outside;
       return L.free({c.x, c.y}) ? wire::CellKind::free : wire::CellKind::obstacle;
@@ -147,14 +128,14 @@ struct QakEnvironment::Impl {
       std::vector<std::string> rows;
       for (int y = 0; y < L.rows; ++y) {
         std::string r;
-        for (int x = 0; x < L.cols; ++x) r += (p.cell == wire::RobotCell{x, y}) ? 'r' : L.free({x, y}) ? '1' : 'X';
+        for (int x = 0; x < L.cols; ++x) r += (p.cell == sim::GridCell{x, y}) ? 'r' : L.free({x, y}) ? '1' : 'X';
         rows.push_back(r);
       }
       return rows;
     }
-    void start_moverobot(wire::RobotCell target, int) override {
+    void start_moverobot(sim::GridCell target, int) override {
       const auto p = pose();
-      const auto moves = robot::plan(hold::grid_of(env_.world->layout()), {p.cell.x, p.cell.y}, to_robot(p.dir), {target.x, target.y});
+      const auto moves = robot::plan(hold::grid_of(env_.world->layout()), p.cell, p.dir, target);
       begin(Kind::moves, moves ? *moves : "");
       if (!moves) end(wire::EndCause::obstacle);
       else next();
@@ -168,7 +149,7 @@ struct QakEnvironment::Impl {
       step_ms_ = ms;
       env_.bus_send(sim::MsgType::request, "step", k_robot, "basicrobot", "step(" + std::to_string(ms) + ")");
     }
-    void start_turn(wire::RobotDir to) override {
+    void start_turn(sim::Dir to) override {
       begin(Kind::turn, "");
       env_.bus_send(sim::MsgType::request, "setdirection", k_robot, "basicrobot", "dir(" + dir_word(to) + ")");
     }
@@ -241,11 +222,8 @@ struct QakEnvironment::Impl {
    private:
     enum class Kind { none, moves, step, turn };
     static constexpr double settle_timeout_s = 15.0;
-    static std::string dir_word(wire::RobotDir d) {
-      std::string s(wire::to_string(d));
-      for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-      return s;
-    }
+    // setdirection's word: lower-case, up down left right
+    static std::string dir_word(sim::Dir d) { return sim::to_string(d); }
     void begin(Kind k, std::string moves) {
       kind_ = k;
       moves_ = std::move(moves);
@@ -261,7 +239,7 @@ struct QakEnvironment::Impl {
       }
       const auto p = pose();
       const char mv = moves_[next_];
-      const auto d = to_robot(p.dir);
+      const auto d = p.dir;
       if (mv == 'w' || mv == 's') {
         const robot::Dir go = mv == 'w' ? d : robot::turn_left(robot::turn_left(d));
         const int nx = p.cell.x + robot::dx(go), ny = p.cell.y + robot::dy(go);
@@ -273,7 +251,7 @@ struct QakEnvironment::Impl {
         env_.bus_send(sim::MsgType::request, "moverobot", k_robot, "basicrobot", "moverobot(" + std::to_string(nx) + "," + std::to_string(ny) + ")");
       } else {
         const robot::Dir to = mv == 'l' ? robot::turn_left(d) : robot::turn_right(d);
-        env_.bus_send(sim::MsgType::request, "setdirection", k_robot, "basicrobot", "dir(" + dir_word(to_wire(to)) + ")");
+        env_.bus_send(sim::MsgType::request, "setdirection", k_robot, "basicrobot", "dir(" + dir_word(to) + ")");
       }
     }
     void end(wire::EndCause c) { finish({c, done_, moves_.substr(std::min(next_, moves_.size())), 0}); }
@@ -298,7 +276,7 @@ struct QakEnvironment::Impl {
     std::size_t next_ = 0;
     bool alarm_ = false;
     int step_ms_ = 0;
-    std::optional<wire::RobotDir> restore_;
+    std::optional<sim::Dir> restore_;
     bool settling_ = false;
     wire::MotionEnd settled_;
     double settle_t0_ = 0;

@@ -5,27 +5,25 @@
 // inputs : a GridMap (free cells), a start cell and heading, a target cell (any final heading).
 // outputs: the shortest action string, e.g. "wwrww"; ties broken by the fixed expansion order
 //          w, l, r (deterministic). std::nullopt when the target is unreachable or not free.
-// Headings in the hold frame (y down): up = -y, right = +x, down = +y, left = -x; turning left
-// from right faces up (as seen from above, the robot turns counter-clockwise).
+// Headings and cells: sim/grid.hpp.
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "sim/grid.hpp"
+
 namespace cargotwin::robot {
 
-enum class Dir { up = 0, right = 1, down = 2, left = 3 };  // clockwise order as seen from above
-const char* to_string(Dir d);
-std::optional<Dir> dir_from_string(const std::string& s);
-Dir turn_left(Dir d);
-Dir turn_right(Dir d);
-int dx(Dir d);
-int dy(Dir d);
-double dir_yaw(Dir d);  // hold-frame yaw, rad: right 0, down +pi/2, left pi, up -pi/2
-
-struct GridCell {
-  int x = 0, y = 0;
-  bool operator==(const GridCell&) const = default;
-};
+// the grid's heading and cell are sim's (sim/grid.hpp): one type each, shared with wire/ and hold/
+using sim::Dir;
+using sim::dir_from_string;
+using sim::dir_yaw;
+using sim::dx;
+using sim::dy;
+using sim::GridCell;
+using sim::to_string;
+using sim::turn_left;
+using sim::turn_right;
 
 struct GridMap {
   int cols = 0, rows = 0;

@@ -2,12 +2,12 @@
 
 namespace cargotwin::wire {
 
-std::string_view to_string(RobotDir d) {
+std::string_view robotstate_word(Dir d) {
   switch (d) {
-    case RobotDir::up: return "UP";
-    case RobotDir::down: return "DOWN";
-    case RobotDir::left: return "LEFT";
-    case RobotDir::right: return "RIGHT";
+    case Dir::up: return "UP";
+    case Dir::down: return "DOWN";
+    case Dir::left: return "LEFT";
+    case Dir::right: return "RIGHT";
   }
   return "DOWN";
 }
@@ -91,7 +91,7 @@ void BasicRobot24::note(Output& out, std::uint64_t conn, NoteKind k, std::string
 void BasicRobot24::robotstate(Output& out, std::uint64_t conn, const std::string& to) {
   const RobotPose p = motion_.pose();
   reply(out, conn, k_robotpos, to, "robotstate",
-        c("robotstate", {c("pos", {n(p.cell.x), n(p.cell.y)}), Term::variable(std::string(to_string(p.dir)))}));
+        c("robotstate", {c("pos", {n(p.cell.x), n(p.cell.y)}), Term::variable(std::string(robotstate_word(p.dir)))}));
 }
 
 void BasicRobot24::handle(const QakMsg& m, std::uint64_t conn, Output& out) {
@@ -182,7 +182,7 @@ bool BasicRobot24::dispatch_now(const QakMsg& m, std::uint64_t conn, Output& out
       reply(out, conn, k_robotpos, from, "moverobotfailed", c("moverobotfailed", {a("n"), a("badrequest")}));
       return true;
     }
-    const RobotCell target{*x, *y};
+    const GridCell target{*x, *y};
     const CellKind k = motion_.cell(target);
     if (k == CellKind::outside) {
       const auto rows = motion_.map_rows();
@@ -274,7 +274,7 @@ bool BasicRobot24::dispatch_now(const QakMsg& m, std::uint64_t conn, Output& out
     }
     const std::string d = arg_name(p, 2);
     // as the running planner: u l r name a heading, anything else means down
-    const RobotDir dir = d == "u" ? RobotDir::up : d == "l" ? RobotDir::left : d == "r" ? RobotDir::right : RobotDir::down;
+    const Dir dir = d == "u" ? Dir::up : d == "l" ? Dir::left : d == "r" ? Dir::right : Dir::down;
     motion_.set_pose({{*x, *y}, dir});
     return true;
   }
@@ -285,11 +285,11 @@ bool BasicRobot24::dispatch_now(const QakMsg& m, std::uint64_t conn, Output& out
       return true;
     }
     const std::string d = arg_name(p, 0);
-    std::optional<RobotDir> dir;
-    if (d == "up") dir = RobotDir::up;
-    else if (d == "down") dir = RobotDir::down;
-    else if (d == "left") dir = RobotDir::left;
-    else if (d == "right") dir = RobotDir::right;
+    std::optional<Dir> dir;
+    if (d == "up") dir = Dir::up;
+    else if (d == "down") dir = Dir::down;
+    else if (d == "left") dir = Dir::left;
+    else if (d == "right") dir = Dir::right;
     if (!p.is("dir", 1) || !dir) {
       note(out, conn, NoteKind::bad_payload, "setdirection's payload is " + print(p) + "; expected dir(D), D one of up down left right");
       return true;

@@ -41,20 +41,20 @@
 #include <string>
 #include <vector>
 
+#include "sim/grid.hpp"
 #include "wire/qak.hpp"
 
 namespace cargotwin::wire {
 
-enum class RobotDir { up, down, left, right };
-std::string_view to_string(RobotDir d);  // UP DOWN LEFT RIGHT
+// the robot's cell (x the column, y the row of the planner's map) and heading: the grid's own
+// types (sim/grid.hpp), the same the planner and the hold use
+using sim::Dir;
+using sim::GridCell;
+std::string_view robotstate_word(Dir d);  // as robotstate writes it: UP DOWN LEFT RIGHT
 
-struct RobotCell {
-  int x = 0, y = 0;  // x the column, y the row of the planner's map
-  bool operator==(const RobotCell&) const = default;
-};
 struct RobotPose {
-  RobotCell cell;
-  RobotDir dir = RobotDir::down;
+  GridCell cell;
+  Dir dir = Dir::down;
 };
 
 enum class CellKind { free, obstacle, outside };
@@ -74,14 +74,14 @@ class Motion {
  public:
   virtual ~Motion() = default;
   virtual RobotPose pose() const = 0;
-  virtual CellKind cell(RobotCell c) const = 0;
+  virtual CellKind cell(GridCell c) const = 0;
   virtual std::vector<std::string> map_rows() const = 0;  // the planner's map, one string a row
   // go to a cell by the planner's shortest plan; done/todo are moves over w l r
-  virtual void start_moverobot(RobotCell target, int step_ms) = 0;
+  virtual void start_moverobot(GridCell target, int step_ms) = 0;
   // execute a plan of moves w (one cell forward), s (one back), l, r (90 deg turns)
   virtual void start_plan(const std::string& moves, int step_ms) = 0;
   virtual void start_step(int ms) = 0;  // forward for ms; an obstacle ends it failed
-  virtual void start_turn(RobotDir to) = 0;
+  virtual void start_turn(Dir to) = 0;
   virtual void command(char move) = 0;  // cmd(M): w s a d l r h p, no report
   virtual void set_pose(RobotPose p) = 0;  // setrobotstate: what the planner believes
   // stop the running moverobot / plan after its current move (it then ends with cause alarm)

@@ -22,21 +22,21 @@ using namespace cargotwin::wire;
 class StubMotion final : public Motion {
  public:
   RobotPose pose() const override { return pose_; }
-  CellKind cell(RobotCell c) const override {
+  CellKind cell(GridCell c) const override {
     if (c.x < 0 || c.y < 0 || c.x >= 6 || c.y >= 5) return CellKind::outside;
     return c.x == 3 && c.y == 1 ? CellKind::obstacle : CellKind::free;
   }
   std::vector<std::string> map_rows() const override { return std::vector<std::string>(5, "111111"); }
-  void start_moverobot(RobotCell t, int) override { begin(); target_ = t; }
+  void start_moverobot(GridCell t, int) override { begin(); target_ = t; }
   void start_plan(const std::string&, int) override { begin(); }
   void start_step(int) override { begin(); }
-  void start_turn(RobotDir d) override { begin(); pose_.dir = d; }
+  void start_turn(Dir d) override { begin(); pose_.dir = d; }
   void command(char) override {}
   void set_pose(RobotPose p) override { pose_ = p; }
   void alarm() override { alarmed_ = true; }
   bool running = false;
   bool alarmed_ = false;
-  RobotCell target_;
+  GridCell target_;
 
  private:
   void begin() {

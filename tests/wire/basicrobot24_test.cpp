@@ -99,7 +99,7 @@ TEST_CASE("owner rules: the SENDER of engage owns the robot, others are refused,
   REQUIRE_FALSE(r.notes.empty());
   CHECK(r.notes.back().kind == NoteKind::not_owner);
   CHECK(r.send("msg(setrobotstate,dispatch,bob,basicrobot,setpos(4,4,u),3)").empty());
-  CHECK(r.motion.pose().cell == RobotCell{0, 0});
+  CHECK(r.motion.pose().cell == GridCell{0, 0});
   // the console moves it without engaging, and the owner stays alice
   CHECK(r.send("msg(step,request,gui23xyz9526,basicrobot,step(200),1)").empty());
   CHECK(r.run(0.3) == V{"msg(stepdone,reply,basicrobot,gui23xyz9526,stepdone(200),8)"});
@@ -172,8 +172,8 @@ TEST_CASE("doplan: doplandone echoes the plan (lists joined), doplanfailed gives
   r.send("msg(engage,request,alien,basicrobot,engage(alien,330),1)");
   CHECK(r.send("msg(doplan,request,alien,basicrobot,doplan([w, w,l],250),2)").empty());
   CHECK(r.run(1.0) == V{"msg(doplandone,reply,planexec,alien,doplandone(wwl),2)"});
-  CHECK(r.motion.pose().cell == RobotCell{0, 2});
-  CHECK(r.motion.pose().dir == RobotDir::right);
+  CHECK(r.motion.pose().cell == GridCell{0, 2});
+  CHECK(r.motion.pose().dir == Dir::right);
   // as the course notebook: doplan( wwww, 330 ), then alarm(frompython) during the first move
   CHECK(r.send("msg(doplan,request,gui23xyz9526,basicrobot,doplan( wwww, 330 ),1)").empty());
   r.run(1.1);
@@ -192,7 +192,7 @@ TEST_CASE("step: stepdone(TIME), stepfailed(DURATION,obst) at a wall") {
   CHECK(r.send("msg(step,request,alien,basicrobot,step(350),2)").empty());
   CHECK(r.run(0.3).empty());
   CHECK(r.run(0.4) == V{"msg(stepdone,reply,basicrobot,alien,stepdone(350),2)"});
-  CHECK(r.motion.pose().cell == RobotCell{0, 1});
+  CHECK(r.motion.pose().cell == GridCell{0, 1});
   // facing the map's top edge
   r.send("msg(setrobotstate,dispatch,alien,basicrobot,setpos(2,0,u),3)");
   r.send("msg(step,request,alien,basicrobot,step(400),4)");
@@ -209,7 +209,7 @@ TEST_CASE("getrobotstate and getenvmap answer anyone, setrobotstate and setdirec
   CHECK(r.send("msg(getrobotstate,request,x,basicrobot,getrobotstate(0),1)") == V{"msg(robotstate,reply,robotpos,x,robotstate(pos(2,3),LEFT),4)"});
   // anything but u d l r means down
   r.send("msg(setrobotstate,dispatch,alien,basicrobot,setpos(2,3,q),3)");
-  CHECK(r.motion.pose().dir == RobotDir::down);
+  CHECK(r.motion.pose().dir == Dir::down);
   // setdirection to the direction it already faces: a no-op (the running one dies on it)
   r.send("msg(setdirection,dispatch,alien,basicrobot,dir(down),4)");
   CHECK_FALSE(r.br.busy());

@@ -14,25 +14,6 @@
 
 namespace cargotwin::wire::testing {
 
-inline robot::Dir to_robot(RobotDir d) {
-  switch (d) {
-    case RobotDir::up: return robot::Dir::up;
-    case RobotDir::down: return robot::Dir::down;
-    case RobotDir::left: return robot::Dir::left;
-    case RobotDir::right: return robot::Dir::right;
-  }
-  return robot::Dir::down;
-}
-inline RobotDir to_wire(robot::Dir d) {
-  switch (d) {
-    case robot::Dir::up: return RobotDir::up;
-    case robot::Dir::down: return RobotDir::down;
-    case robot::Dir::left: return RobotDir::left;
-    case robot::Dir::right: return RobotDir::right;
-  }
-  return RobotDir::down;
-}
-
 // a cols x rows map, every cell free but the given obstacles
 inline robot::GridMap make_map(int cols, int rows, const std::vector<robot::GridCell>& obstacles = {}) {
   robot::GridMap m;
@@ -80,7 +61,7 @@ class FakeMotion final : public Motion {
   }
 
   RobotPose pose() const override { return pose_; }
-  CellKind cell(RobotCell c) const override {
+  CellKind cell(GridCell c) const override {
     if (c.x < 0 || c.y < 0 || c.x >= map_.cols || c.y >= map_.rows) return CellKind::outside;
     return map_.is_free({c.x, c.y}) ? CellKind::free : CellKind::obstacle;
   }
@@ -88,13 +69,13 @@ class FakeMotion final : public Motion {
     std::vector<std::string> rows;
     for (int y = 0; y < map_.rows; ++y) {
       std::string r;
-      for (int x = 0; x < map_.cols; ++x) r += (pose_.cell == RobotCell{x, y}) ? 'r' : map_.is_free({x, y}) ? '1' : 'X';
+      for (int x = 0; x < map_.cols; ++x) r += (pose_.cell == GridCell{x, y}) ? 'r' : map_.is_free({x, y}) ? '1' : 'X';
       rows.push_back(r);
     }
     return rows;
   }
-  void start_moverobot(RobotCell target, int step_ms) override {
-    const auto p = robot::plan(map_, {pose_.cell.x, pose_.cell.y}, to_robot(pose_.dir), {target.x, target.y});
+  void start_moverobot(GridCell target, int step_ms) override {
+    const auto p = robot::plan(map_, {pose_.cell.x, pose_.cell.y}, pose_.dir, {target.x, target.y});
     if (!p) {
       ++started_;
       pending_end_ = MotionEnd{EndCause::fault, "", "", 0};
@@ -104,10 +85,10 @@ class FakeMotion final : public Motion {
   }
   void start_plan(const std::string& moves, int step_ms) override { start(Kind::plan, moves, step_ms); }
   void start_step(int ms) override { start(Kind::step, "w", ms); }
-  void start_turn(RobotDir to) override {
+  void start_turn(Dir to) override {
     std::string moves;
-    const robot::Dir d = to_robot(pose_.dir);
-    const robot::Dir target = to_robot(to);
+    const robot::Dir d = pose_.dir;
+    const robot::Dir target = to;
     if (robot::turn_left(d) == target) moves = "l";
     else if (robot::turn_right(d) == target) moves = "r";
     else moves = "ll";
@@ -133,7 +114,7 @@ class FakeMotion final : public Motion {
   }
   // the cell a forward / backward move leads to
   robot::GridCell ahead(char mv) const {
-    const robot::Dir d = to_robot(pose_.dir);
+    const robot::Dir d = pose_.dir;
     const int sgn = mv == 's' ? -1 : 1;
     return {pose_.cell.x + sgn * robot::dx(d), pose_.cell.y + sgn * robot::dy(d)};
   }
@@ -156,14 +137,14 @@ class FakeMotion final : public Motion {
     return true;
   }
   void apply(char mv) {
-    const robot::Dir d = to_robot(pose_.dir);
+    const robot::Dir d = pose_.dir;
     if (mv == 'w' || mv == 's') {
       const auto c = ahead(mv);
       pose_.cell = {c.x, c.y};
     } else if (mv == 'l') {
-      pose_.dir = to_wire(robot::turn_left(d));
+      pose_.dir = robot::turn_left(d);
     } else if (mv == 'r') {
-      pose_.dir = to_wire(robot::turn_right(d));
+      pose_.dir = robot::turn_right(d);
     }
   }
   MotionEnd finish(EndCause cause) {
