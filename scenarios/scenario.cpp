@@ -11,11 +11,14 @@
 
 namespace cargotwin::scenarios {
 
-using hold::describe_json;
-using hold::did_you_mean;
-using hold::pointer_token;
-using hold::reject_unknown_keys;
 using nlohmann::json;
+using sim::cell_text;
+using sim::describe_json;
+using sim::did_you_mean;
+using sim::join;
+using sim::num_text;
+using sim::one_of_message;
+using sim::pointer_token;
 namespace fs = std::filesystem;
 
 // ---------------------------------------------------------------------------------------------
@@ -80,44 +83,9 @@ const std::vector<std::string> k_expect_forms = {"request", "message", "robot_ha
 const std::vector<std::string> k_outcomes = {"loaded", "rejected", "failed", "pending"};
 const std::vector<std::string> k_reject_reasons = {"unknown_product", "overweight", "hold_full",
                                                    "productservice_unavailable"};
-const std::vector<std::string> k_modes = {"out_of_range", "stuck", "noise", "silent"};
-const std::vector<std::string> k_wheels = {"left", "right", "both"};
-
-std::string join(const std::vector<std::string>& v, const std::string& sep = ", ") {
-  std::string s;
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    if (i) s += sep;
-    s += v[i];
-  }
-  return s;
-}
 
 bool contains(const std::vector<std::string>& v, const std::string& s) {
   return std::find(v.begin(), v.end(), s) != v.end();
-}
-
-// a number as a person writes it: 240, 0.8, 1000000
-std::string num_text(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.12g", v);
-  return buf;
-}
-
-std::string cell_text(GridCell c) { return "[" + std::to_string(c.x) + ", " + std::to_string(c.y) + "]"; }
-
-bool integral(const json& v) {
-  if (v.is_number_integer()) return true;
-  if (!v.is_number_float()) return false;
-  const double d = v.get<double>();
-  return std::isfinite(d) && std::nearbyint(d) == d;
-}
-
-// "Did you mean" for a value among a closed set
-std::string one_of_message(const std::string& got, const std::vector<std::string>& allowed) {
-  std::string msg;
-  const std::string hint = did_you_mean(got, allowed);
-  if (!hint.empty()) msg += " (did you mean \"" + hint + "\"?)";
-  return msg + "; allowed: " + join(allowed);
 }
 
 // MongoDB extended JSON numbers ({"$numberInt": "17"} ...) become plain numbers
@@ -151,26 +119,9 @@ void unwrap_extended_json(json& v) {
 // ---------------------------------------------------------------------------------------------
 // checks shared by the scenario and products parsers: each names file and pointer when it fails
 
-struct Checker {
-  std::string file;
-
-  [[noreturn]] void fail(const std::string& ptr, const std::string& what) const { throw InputError(file, ptr, what); }
-
-  const json& need(const json& obj, const std::string& key, const std::string& ptr, const std::string& what = "") const {
-    if (!obj.contains(key))
-      fail(ptr, "missing required key \"" + key + "\"" + (what.empty() ? std::string() : " (" + what + ")"));
-    return obj.at(key);
-  }
-
-  void object(const json& v, const std::string& ptr, const std::string& what) const {
-    if (!v.is_object()) fail(ptr, "must be " + what + ", got " + describe_json(v));
-  }
-
-  std::string string(const json& v, const std::string& ptr, bool non_empty = true) const {
-    if (!v.is_string() || (non_empty && v.get<std::string>().empty()))
-      fail(ptr, std::string("must be a ") + (non_empty ? "non-empty " : "") + "string, got " + describe_json(v));
-    return v.get<std::string>();
-  }
+// the input layer's checker (sim/input.hpp) with the checks the scenario and products formats add
+struct Checker : sim::InputChecker {
+  using InputChecker::InputChecker;
 
   // an identifier that appears in messages or folder names: letters, digits, _ . -
   std::string name(const json& v, const std::string& ptr) const {
@@ -180,56 +131,6 @@ struct Checker {
         fail(ptr, "\"" + s + "\" has the character '" + std::string(1, c) + "'; allowed: letters, digits, '_', '-', '.'");
     if (s == "." || s == "..") fail(ptr, "\"" + s + "\" is not a usable name; allowed: letters, digits, '_', '-', '.'");
     return s;
-  }
-
-  bool boolean(const json& v, const std::string& ptr) const {
-    if (!v.is_boolean()) fail(ptr, "must be true or false, got " + describe_json(v));
-    return v.get<bool>();
-  }
-
-  // a finite number in [min, max] (min excluded when min_exclusive)
-  double number(const json& v, const std::string& ptr, double min, bool min_exclusive,
-                double max = HUGE_VAL) const {
-    std::string range = (min_exclusive ? "> " : ">= ") + num_text(min);
-    if (std::isfinite(max)) range += " and <= " + num_text(max);
-    if (!v.is_number() || !std::isfinite(v.get<double>())) fail(ptr, "must be a number " + range + ", got " + describe_json(v));
-    const double d = v.get<double>();
-    if (min_exclusive ? !(d > min) : !(d >= min)) fail(ptr, "must be a number " + range + ", got " + describe_json(v));
-    if (d > max) fail(ptr, "must be a number " + range + ", got " + describe_json(v));
-    return d;
-  }
-
-  long long integer(const json& v, const std::string& ptr, long long min, long long max = LLONG_MAX) const {
-    std::string range = ">= " + std::to_string(min);
-    if (max != LLONG_MAX) range += " and <= " + std::to_string(max);
-    if (!integral(v)) fail(ptr, "must be an integer " + range + ", got " + describe_json(v));
-    long long n = 0;
-    if (v.is_number_unsigned()) {
-      const std::uint64_t u = v.get<std::uint64_t>();
-      n = u > static_cast<std::uint64_t>(LLONG_MAX) ? LLONG_MAX : static_cast<long long>(u);
-    } else if (v.is_number_integer()) {
-      n = v.get<long long>();
-    } else {
-      const double d = v.get<double>();
-      if (std::fabs(d) > 9.0e15) fail(ptr, "must be an integer " + range + ", got " + describe_json(v));
-      n = static_cast<long long>(d);
-    }
-    if (n < min || n > max) fail(ptr, "must be an integer " + range + ", got " + describe_json(v));
-    return n;
-  }
-
-  std::string choice(const json& v, const std::string& ptr, const std::vector<std::string>& allowed) const {
-    if (!v.is_string()) fail(ptr, "must be a string, got " + describe_json(v) + "; allowed: " + join(allowed));
-    const std::string s = v.get<std::string>();
-    if (!contains(allowed, s)) fail(ptr, "\"" + s + "\" is not allowed" + one_of_message(s, allowed));
-    return s;
-  }
-
-  GridCell cell(const json& v, const std::string& ptr) const {
-    if (!v.is_array() || v.size() != 2 || !integral(v[0]) || !integral(v[1]) || std::fabs(v[0].get<double>()) > 1e6 ||
-        std::fabs(v[1].get<double>()) > 1e6)
-      fail(ptr, "must be a cell [x, y] of two integers (column, row), got " + describe_json(v));
-    return GridCell{static_cast<int>(v[0].get<double>()), static_cast<int>(v[1].get<double>())};
   }
 
   GridCell cell_in(const json& v, const std::string& ptr, const hold::LayoutDef& l) const {
@@ -250,7 +151,7 @@ struct Checker {
 
   ProductDef product(const json& v, const std::string& ptr) const {
     object(v, ptr, "a product {\"productId\": N, \"name\": S, \"weight\": KG}");
-    reject_unknown_keys(v, k_product_keys, file, ptr, " in a product");
+    keys(v, k_product_keys, ptr, " in a product");
     ProductDef p;
     p.pid = static_cast<int>(integer(need(v, "productId", ptr), ptr + "/productId", 1, INT_MAX));
     p.name = string(need(v, "name", ptr), ptr + "/name", false);
@@ -303,7 +204,7 @@ std::vector<ProductDef> products_from_text(const std::string& text, const std::s
       add(c.product(plain, ""), where_line, "");
       continue;
     }
-    reject_unknown_keys(doc, {"_id", "productId", "jsonRep", "_class"}, where_line, "", " in a MongoDB document");
+    c.keys(doc, {"_id", "productId", "jsonRep", "_class"}, "", " in a MongoDB document");
     json rep = doc["jsonRep"];
     if (rep.is_string()) {
       try {
@@ -329,6 +230,7 @@ std::vector<ProductDef> products_from_text(const std::string& text, const std::s
 // the scenario parser
 
 struct ScenarioParser : Checker {
+  explicit ScenarioParser(std::string f) : Checker(std::move(f)) {}
   fs::path base;  // folder that relative paths start from
   ScenarioDef s;
 
@@ -388,9 +290,9 @@ struct ScenarioParser : Checker {
     if (!j.contains("config")) return;
     const json& v = j["config"];
     object(v, "/config", "an object of parameter overrides");
-    std::vector<std::string> keys;
-    for (const auto& p : config_params()) keys.push_back(p.key);
-    reject_unknown_keys(v, keys, file, "/config", " in config");
+    std::vector<std::string> names;
+    for (const auto& p : config_params()) names.push_back(p.key);
+    keys(v, names, "/config", " in config");
     for (const auto& p : config_params())
       if (v.contains(p.key)) s.config.*p.member = number(v[p.key], std::string("/config/") + p.key, p.min, p.min_exclusive, p.max);
     // rates that step between physics steps cannot be faster than physics
@@ -408,7 +310,7 @@ struct ScenarioParser : Checker {
     if (!j.contains("products")) return;
     const json& v = j["products"];
     if (v.is_object()) {
-      reject_unknown_keys(v, accepted_keys().at("products_file"), file, "/products",
+      keys(v, accepted_keys().at("products_file"), "/products",
                           " (products is an array of products or {\"file\": PATH})");
       const std::string rel = string(need(v, "file", "/products", "a path relative to the scenario file"), "/products/file");
       const std::string path = resolve(rel);
@@ -465,7 +367,7 @@ struct ScenarioParser : Checker {
           fail(p + "/" + pointer_token(it.key()), "\"" + it.key() + "\" is a parameter of do \"" + to_string(other.kind) +
                                                       "\", not of \"" + kind + "\"; allowed: " + join(allowed));
     }
-    reject_unknown_keys(a, allowed, file, p, " for do \"" + kind + "\"");
+    keys(a, allowed, p, " for do \"" + kind + "\"");
 
     if (a.contains("id")) {
       d.id = name(a["id"], p + "/id");
@@ -506,8 +408,7 @@ struct ScenarioParser : Checker {
       d.duration_s = number(a["duration_s"], p + "/duration_s", 0, true);
     };
     auto wheel = [&] {
-      const std::string w = choice(need(a, "wheel", p, "left, right or both"), p + "/wheel", k_wheels);
-      d.wheel = w == "left" ? Wheel::left : w == "right" ? Wheel::right : Wheel::both;
+      d.wheel = choice_of(need(a, "wheel", p, "left, right or both"), p + "/wheel", {Wheel::left, Wheel::right, Wheel::both});
     };
     switch (d.kind) {
       case ActionKind::request_load:
@@ -520,16 +421,14 @@ struct ScenarioParser : Checker {
       case ActionKind::remove_container:
         break;
       case ActionKind::sonar_fault: {
-        const std::string m = choice(need(a, "mode", p, "out_of_range, stuck, noise or silent"), p + "/mode", k_modes);
-        d.mode = m == "out_of_range" ? SonarFault::out_of_range
-                 : m == "stuck"      ? SonarFault::stuck
-                 : m == "noise"      ? SonarFault::noise
-                                     : SonarFault::silent;
+        // a fault is never "none": that is the end of one, not an action
+        d.mode = choice_of(need(a, "mode", p, "out_of_range, stuck, noise or silent"), p + "/mode",
+                           {SonarFault::out_of_range, SonarFault::stuck, SonarFault::noise, SonarFault::silent});
         if (d.mode == SonarFault::noise)
           d.sigma_cm = number(need(a, "sigma_cm", p, "the noise's standard deviation, cm, for mode noise"),
                               p + "/sigma_cm", 0, true, 1000);
         else if (a.contains("sigma_cm"))
-          fail(p + "/sigma_cm", "\"sigma_cm\" applies only to mode \"noise\", not \"" + m + "\"");
+          fail(p + "/sigma_cm", "\"sigma_cm\" applies only to mode \"noise\", not \"" + std::string(to_string(d.mode)) + "\"");
         duration(true);
         break;
       }
@@ -632,7 +531,8 @@ struct ScenarioParser : Checker {
 
   void request_expect(const json& e, const std::string& p, RequestExpect& r) const {
     r.request = action_ref(e["request"], p + "/request", true);
-    r.outcome = outcome_of(choice(need(e, "outcome", p, join(k_outcomes, " | ")), p + "/outcome", k_outcomes));
+    r.outcome = choice_of(need(e, "outcome", p, join(k_outcomes, " | ")), p + "/outcome",
+                          {Outcome::loaded, Outcome::rejected, Outcome::failed, Outcome::pending});
     if (e.contains("reason")) {
       if (r.outcome == Outcome::loaded) fail(p + "/reason", "a loaded request has no reason; allowed with reason: rejected, failed, pending");
       r.reason = r.outcome == Outcome::rejected ? choice(e["reason"], p + "/reason", k_reject_reasons) : string(e["reason"], p + "/reason");
@@ -698,7 +598,7 @@ struct ScenarioParser : Checker {
     const std::string q = p + "/robot_halts";
     const json& v = e["robot_halts"];
     object(v, q, "an object {\"after\": MESSAGE_ID, \"within_s\": D, \"until\": MESSAGE_ID}");
-    reject_unknown_keys(v, accepted_keys().at("robot_halts"), file, q, " in robot_halts");
+    keys(v, accepted_keys().at("robot_halts"), q, " in robot_halts");
     h.after = message_id(need(v, "after", q, "the message after which the robot must halt"), q + "/after");
     h.within_s = number(need(v, "within_s", q, "s"), q + "/within_s", 0, false);
     if (v.contains("until")) h.until = message_id(v["until"], q + "/until");
@@ -708,7 +608,7 @@ struct ScenarioParser : Checker {
     const std::string q = p + "/final";
     const json& v = e["final"];
     object(v, q, "an object with slots, load_kg, led, robot_cell, ioport and/or carrying");
-    reject_unknown_keys(v, accepted_keys().at("final"), file, q, " in final");
+    keys(v, accepted_keys().at("final"), q, " in final");
     if (v.empty()) fail(q, "checks nothing; allowed: at least one of " + join(accepted_keys().at("final")));
     if (v.contains("slots")) {
       const json& sl = v["slots"];
@@ -762,7 +662,7 @@ struct ScenarioParser : Checker {
       fail(p, "is not an expectation; allowed: an object with exactly one of " + join(k_expect_forms));
     }
     const std::string form = forms[0];
-    reject_unknown_keys(e, accepted_keys().at("expect/" + form), file, p, " in a " + form + " expectation");
+    keys(e, accepted_keys().at("expect/" + form), p, " in a " + form + " expectation");
     if (e.contains("note")) d.note = string(e["note"], p + "/note", false);
 
     if (form == "request") {
@@ -799,7 +699,7 @@ struct ScenarioParser : Checker {
     if (!j.contains("system")) return;
     const json& v = j["system"];
     object(v, "/system", "an object {\"qak\": \"HOST:PORT\", \"cargoservice\": NAME}");
-    reject_unknown_keys(v, {"qak", "cargoservice"}, file, "/system", " in system");
+    keys(v, {"qak", "cargoservice"}, "/system", " in system");
     const std::string hp = string(need(v, "qak", "/system", "the system's QAK context as HOST:PORT"), "/system/qak");
     const auto colon = hp.rfind(':');
     const std::string port = colon == std::string::npos ? "" : hp.substr(colon + 1);
@@ -815,7 +715,7 @@ struct ScenarioParser : Checker {
 
   ScenarioDef parse(const json& j) {
     object(j, "", "a scenario object");
-    reject_unknown_keys(j, k_scenario_keys, file, "");
+    keys(j, k_scenario_keys, "");
     s.file = file;
     s.raw = j;
     s.name = name(need(j, "name", "", "a string that names the output folder"), "/name");
@@ -931,8 +831,7 @@ std::vector<ProductDef> parse_products_text(const std::string& text, const std::
 }
 
 ScenarioDef parse_scenario(const json& j, const std::string& file) {
-  ScenarioParser p;
-  p.file = file;
+  ScenarioParser p(file);
   p.base = is_pseudo_file(file) ? fs::current_path() : fs::path(file).parent_path();
   ScenarioDef s = p.parse(j);
   s.source_text = j.dump(2);
@@ -940,8 +839,7 @@ ScenarioDef parse_scenario(const json& j, const std::string& file) {
 }
 
 ActionDef parse_action(const nlohmann::json& a, const ScenarioDef& sc, const std::string& file, const std::string& pointer) {
-  ScenarioParser p;
-  p.file = file;
+  ScenarioParser p(file);
   p.base = fs::current_path();
   // the scenario gives the context: its layout (cells), its length (at), its ids (duplicates)
   p.s.layout = sc.layout;
