@@ -16,7 +16,7 @@ bool AutoHandling::busy() const {
   return commanded_ || s == sim::GripperState::taking || s == sim::GripperState::releasing;
 }
 
-std::string AutoHandling::pose_here() const {
+AutoHandling::Pose AutoHandling::pose() const {
   const auto& L = w_.layout();
   const auto tr = w_.robot().truth();
   auto at = [&](GridCell c, Dir h) {
@@ -28,21 +28,26 @@ std::string AutoHandling::pose_here() const {
     return std::abs(along) <= cfg_.along_tol_m && std::abs(across) <= cfg_.lateral_tol_m &&
            std::abs(std::remainder(tr.yaw_rad - yaw, 2 * pi)) <= cfg_.yaw_tol_rad;
   };
-  if (at(L.ioport_pickup, L.ioport_facing)) return "ioport";
+  if (at(L.ioport_pickup, L.ioport_facing)) return {PoseKind::ioport, ""};
   for (const auto& s : L.slots)
-    if (!s.permanently_full && s.pose && at(*s.pose, s.facing)) return s.name;
-  return "";
+    if (!s.permanently_full && s.pose && at(*s.pose, s.facing)) return {PoseKind::slot, s.name};
+  return {};
+}
+
+std::string AutoHandling::pose_here() const {
+  const Pose p = pose();
+  return p.kind == PoseKind::ioport ? "ioport" : p.slot;
 }
 
 bool AutoHandling::pending() const {
-  const std::string here = pose_here();
-  if (here.empty() || !armed_) return false;
+  const Pose here = pose();
+  if (here.kind == PoseKind::none || !armed_) return false;
   const auto g = w_.gripper_state();
   const bool aboard = w_.carrying();
-  if (here == "ioport") return w_.container_at_ioport() >= 0 && !aboard && (g == sim::GripperState::empty || g == sim::GripperState::failed);
+  if (here.kind == PoseKind::ioport) return w_.container_at_ioport() >= 0 && !aboard && (g == sim::GripperState::empty || g == sim::GripperState::failed);
   if (!aboard) return false;
   for (const auto& k : w_.containers())
-    if (k.present && w_.place(k).where == ContainerPlace::in_slot && w_.place(k).slot_name == here) return false;
+    if (k.present && w_.place(k).where == ContainerPlace::in_slot && w_.place(k).slot_name == here.slot) return false;
   return true;
 }
 
@@ -55,12 +60,12 @@ void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus&
   } else if (rest_since_ < 0) {
     rest_since_ = t;
   }
-  const std::string here = pose_here();
-  if (here.empty()) armed_ = true;  // it left the pose: the next arrival may act again
-  if (!rest || t - rest_since_ < cfg_.rest_s - 1e-9 || here.empty() || !armed_ || busy()) return;
+  const Pose here = pose();
+  if (here.kind == PoseKind::none) armed_ = true;  // it left the pose: the next arrival may act again
+  if (!rest || t - rest_since_ < cfg_.rest_s - 1e-9 || here.kind == PoseKind::none || !armed_ || busy()) return;
   const auto g = w_.gripper_state();
   const bool aboard = w_.carrying();
-  if (here == "ioport") {
+  if (here.kind == PoseKind::ioport) {
     const int k = w_.container_at_ioport();
     if (k < 0 || aboard || !(g == sim::GripperState::empty || g == sim::GripperState::failed)) return;
     out.gripper = sim::GripperCommand::take;
@@ -73,7 +78,7 @@ void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus&
   for (const auto& k : w_.containers()) {
     if (!k.present) continue;
     const auto pl = w_.place(k);
-    if (pl.where == ContainerPlace::in_slot && pl.slot_name == here) return;  // the bay is taken
+    if (pl.where == ContainerPlace::in_slot && pl.slot_name == here.slot) return;  // the bay is taken
   }
   int pid = 0;
   for (const auto& k : w_.containers())
@@ -81,7 +86,7 @@ void AutoHandling::step(double t, bool robot_idle, sim::Commands& out, sim::Bus&
   out.gripper = sim::GripperCommand::release;
   armed_ = false;
   commanded_ = true;
-  bus.emit("auto_release", "environment", "auto_release(" + here + "," + std::to_string(pid) + ")");
+  bus.emit("auto_release", "environment", "auto_release(" + here.slot + "," + std::to_string(pid) + ")");
 }
 
 }  // namespace cargotwin::hold

@@ -42,7 +42,14 @@ class AutoHandling {
   // take, or one aboard and the bay empty), and it has not acted there yet: whoever reports the end
   // of the move that brought it there waits for the stroke (the QAK wire's moverobotdone)
   bool pending() const;
-  // the handling pose the robot is at now ("ioport", a slot's name), or "" (for the state and tests)
+  // the handling pose the robot is at now: the IOPort's pickup, a slot's pose, or none
+  enum class PoseKind { none, ioport, slot };
+  struct Pose {
+    PoseKind kind = PoseKind::none;
+    std::string slot;  // kind slot: the slot's name
+  };
+  Pose pose() const;
+  // its name for outputs: "ioport", a slot's name, or "" (for the state and tests)
   std::string pose_here() const;
 
  private:

@@ -156,7 +156,7 @@ void CargoService::on_load_request(const sim::Message& m, sim::Bus& bus) {
   r.pid = parse_pid(sim::first_arg(m.payload));
   r.client = m.from;
   r.t_request = m.t;
-  r.waiting = "queued";
+  r.waiting = Waiting::queued;
   requests_.push_back(std::move(r));
   queue_.push_back(requests_.size() - 1);
   try_start(bus);
@@ -170,7 +170,7 @@ void CargoService::try_start(sim::Bus& bus) {
   RequestState& r = requests_[*current_];
   // no PID to look up: rejected at once (finish() then starts the next one)
   if (r.pid <= 0) return reject(r, "unknown_product", bus);
-  r.waiting = "product_lookup";
+  r.waiting = Waiting::product_lookup;
   lookup_t0_ = bus.now();
   bus.request("getProduct", name_, cfg_.productservice, sim::make_term("product", {std::to_string(r.pid)}));
 }
@@ -178,7 +178,7 @@ void CargoService::try_start(sim::Bus& bus) {
 void CargoService::on_product_answer(const sim::Message& m, sim::Bus& bus) {
   if (!current_) return;
   RequestState& r = requests_[*current_];
-  if (r.waiting != "product_lookup") return;
+  if (r.waiting != Waiting::product_lookup) return;
 
   const auto j = nlohmann::json::parse(inner_text(m.payload), nullptr, false);
   int pid = 0;
@@ -207,7 +207,7 @@ void CargoService::on_product_answer(const sim::Message& m, sim::Bus& bus) {
   r.weight_kg = weight;
   r.slot = slot->name;
   r.t_decided = bus.now();
-  r.waiting = "waiting_container";
+  r.waiting = Waiting::waiting_container;
   set_slot(*slot, SlotStatus::reserved, r.pid, weight, bus);
   bus.reply("loadedProduct", name_, r.client, sim::make_term("slot", {r.slot}));
   maybe_move(bus);
@@ -216,28 +216,28 @@ void CargoService::on_product_answer(const sim::Message& m, sim::Bus& bus) {
 void CargoService::maybe_move(sim::Bus& bus) {
   if (!current_ || stopped_ || !present_) return;
   RequestState& r = requests_[*current_];
-  if (r.waiting != "waiting_container") return;
+  if (r.waiting != Waiting::waiting_container) return;
   // the container at the port was left there for another product: not this request's
   if (left_pid_ && *left_pid_ != r.pid) return;
-  r.waiting = "moving";
+  r.waiting = Waiting::moving;
   bus.request("move_product", name_, cfg_.cargorobot, sim::make_term("product", {r.slot}));
 }
 
 void CargoService::on_moved(const sim::Message& m, sim::Bus& bus, bool ok) {
   if (!current_) return;
   RequestState& r = requests_[*current_];
-  if (r.waiting != "moving") return;
+  if (r.waiting != Waiting::moving) return;
   SlotState* slot = find_slot(r.slot);
   if (!slot) throw std::logic_error("cargoservice: request holds slot '" + r.slot + "' that is not in the hold");
   if (ok) {
     // stored: the slot holds the product and the load grows by its weight
     load_kg_ += r.weight_kg;
     set_slot(*slot, SlotStatus::occupied, r.pid, r.weight_kg, bus);
-    r.outcome = "loaded";
+    r.outcome = Outcome::loaded;
   } else {
     // not stored: the reservation goes back
     set_slot(*slot, SlotStatus::free, std::nullopt, 0.0, bus);
-    r.outcome = "failed";
+    r.outcome = Outcome::failed;
     r.reason = sim::first_arg(m.payload);
     if (r.reason.empty()) r.reason = "move_failed";
   }
@@ -245,7 +245,7 @@ void CargoService::on_moved(const sim::Message& m, sim::Bus& bus, bool ok) {
 }
 
 void CargoService::reject(RequestState& r, const std::string& reason, sim::Bus& bus) {
-  r.outcome = "rejected";
+  r.outcome = Outcome::rejected;
   r.reason = reason;
   r.t_decided = bus.now();
   bus.reply("loadRefused", name_, r.client, sim::make_term("refused", {reason}));
@@ -255,11 +255,11 @@ void CargoService::reject(RequestState& r, const std::string& reason, sim::Bus& 
 void CargoService::finish(sim::Bus& bus) {
   RequestState& r = requests_[*current_];
   // a container still at the port after a request that did not take it is that request's
-  const bool taken = r.outcome == "loaded" || r.reason.ends_with("_carrying");
+  const bool taken = r.outcome == Outcome::loaded || r.reason.ends_with("_carrying");
   if (present_ && !taken && r.pid > 0) left_pid_ = r.pid;
-  else if (r.outcome == "loaded") left_pid_.reset();
+  else if (r.outcome == Outcome::loaded) left_pid_.reset();
   r.t_done = bus.now();
-  r.waiting.clear();
+  r.waiting.reset();
   current_.reset();
   try_start(bus);
 }
@@ -267,7 +267,7 @@ void CargoService::finish(sim::Bus& bus) {
 void CargoService::tick(double t, sim::Bus& bus) {
   if (!current_) return;
   RequestState& r = requests_[*current_];
-  if (r.waiting == "product_lookup" && t - lookup_t0_ >= cfg_.product_timeout_s - time_eps)
+  if (r.waiting == Waiting::product_lookup && t - lookup_t0_ >= cfg_.product_timeout_s - time_eps)
     reject(r, "productservice_unavailable", bus);
 }
 

@@ -49,6 +49,7 @@
 #include <vector>
 
 #include "hold/layout.hpp"
+#include "hold/request.hpp"
 #include "sim/bus.hpp"
 
 namespace cargotwin::hold {
@@ -76,14 +77,14 @@ struct RequestState {
   std::uint64_t seq = 0;      // bus sequence number of the load_product message
   int pid = 0;                // 0 when the payload held no valid PID
   std::string client;         // who asked (the replies go there)
-  std::string outcome = "pending";  // loaded | rejected | failed | pending
+  Outcome outcome = Outcome::pending;
   std::string reason;         // rejection or failure reason, "" otherwise
   std::string slot;           // reserved/assigned slot, "" if none
   double weight_kg = 0.0;     // known after the look-up
   double t_request = 0.0;     // s
   double t_decided = -1.0;    // accepted or rejected; -1 while not decided
   double t_done = -1.0;       // ended (any outcome); -1 while pending
-  std::string waiting;        // pending only: queued | product_lookup | waiting_container | moving; "" once ended
+  std::optional<Waiting> waiting;  // pending only; nullopt once ended
 };
 
 class CargoService : public sim::Actor {

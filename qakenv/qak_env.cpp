@@ -257,7 +257,7 @@ struct QakEnvironment::Impl {
     void end(wire::EndCause c) { finish({c, done_, moves_.substr(std::min(next_, moves_.size())), 0}); }
     // a motion that ended where the clamp will act: its reply waits for the stroke
     void settle_or_finish(const wire::MotionEnd& e) {
-      if (env_.cfg.handling == Handling::automatic && env_.handling && !env_.handling->pose_here().empty()) {
+      if (env_.cfg.handling == Handling::automatic && env_.handling && env_.handling->pose().kind != hold::AutoHandling::PoseKind::none) {
         settling_ = true;
         settled_ = e;
         settle_t0_ = env_.now;

@@ -19,16 +19,6 @@ bool is_env_motion(const std::string& actor) { return actor == "basicrobot" || a
 
 }  // namespace
 
-const char* to_string(Waiting w) {
-  switch (w) {
-    case Waiting::queued: return "queued";
-    case Waiting::product_lookup: return "product_lookup";
-    case Waiting::waiting_container: return "waiting_container";
-    case Waiting::moving: return "moving";
-  }
-  return "queued";
-}
-
 const char* to_string(FailCause c) {
   switch (c) {
     case FailCause::path_blocked_to_ioport: return "path_blocked_to_ioport";

@@ -35,8 +35,7 @@
 
 namespace cargotwin::scenarios {
 
-enum class Waiting { queued, product_lookup, waiting_container, moving };
-const char* to_string(Waiting w);
+using hold::Waiting;  // what a pending request waits for (hold/request.hpp)
 
 enum class FailCause { path_blocked_to_ioport, path_blocked_to_slot, turn_failed_at_ioport, turn_failed_at_slot,
                        no_container_at_ioport, release_failed, robot_loaded, not_stored };

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "hold/request.hpp"
 #include "sim/bus.hpp"
 
 namespace cargotwin::scenarios {
@@ -16,17 +17,10 @@ namespace cargotwin::scenarios {
 // times in outputs: rounded to the microsecond so that text is short and stable
 inline double tr6(double t) { return std::round(t * 1e6) / 1e6; }
 
-// how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp)
-enum class Outcome { loaded, rejected, failed, pending };
-inline const char* to_string(Outcome o) {
-  switch (o) {
-    case Outcome::loaded: return "loaded";
-    case Outcome::rejected: return "rejected";
-    case Outcome::failed: return "failed";
-    case Outcome::pending: return "pending";
-  }
-  return "pending";
-}
+// how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp);
+// the same words as the built-in cargoservice's (hold/request.hpp)
+using hold::Outcome;
+using hold::to_string;
 // why a run ended (report.json's end_reason)
 enum class EndReason { duration, idle, failed, interrupted, wall_limit };
 inline const char* to_string(EndReason e) {

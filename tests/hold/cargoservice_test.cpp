@@ -93,7 +93,7 @@ TEST_CASE("unknown product is refused, with or without a numeric PID", "[cargose
   CHECK(logged(r.bus, "slot_changed").empty());
   REQUIRE(r.cs.requests().size() == 2);
   for (const auto& q : r.cs.requests()) {
-    CHECK(q.outcome == "rejected");
+    CHECK(q.outcome == Outcome::rejected);
     CHECK(q.reason == "unknown_product");
     CHECK(q.slot.empty());
     CHECK(q.t_done >= 0.0);
@@ -116,7 +116,7 @@ TEST_CASE("equality at MaxLoad is accepted: 300 + 200 of 500", "[cargoservice]")
   r.load_ok(3);
   r.load_ok(2);
   CHECK(r.cs.current_load_kg() == 500.0);
-  CHECK(r.cs.requests()[1].outcome == "loaded");
+  CHECK(r.cs.requests()[1].outcome == Outcome::loaded);
   CHECK(r.client.replies() == std::vector<std::string>{"loadedProduct: slot(SLOT1)", "loadedProduct: slot(SLOT2)"});
   r.load(4);  // now any weight is too much
   CHECK(r.last_reply() == "loadRefused: refused(overweight)");
@@ -157,7 +157,7 @@ TEST_CASE("a slot changes reserved -> occupied, and a failure gives it back to t
                                                               "container_trigger: container_trigger(5)",
                                                               "slot_changed: slot_changed(SLOT2,free)"});
   const auto& failed = r.cs.requests()[1];
-  CHECK(failed.outcome == "failed");
+  CHECK(failed.outcome == Outcome::failed);
   CHECK(failed.reason == "path_blocked_to_slot_carrying");
   CHECK(failed.slot == "SLOT2");
   CHECK(r.cs.current_load_kg() == 10.0);
@@ -183,13 +183,13 @@ TEST_CASE("three requests during a load wait and are decided in arrival order", 
   // nothing of them is decided while the first one moves
   CHECK(logged(r.bus, "getProduct").size() == 1);
   CHECK(r.client.replies().size() == 1);
-  for (std::size_t i = 1; i < 4; ++i) CHECK(r.cs.requests()[i].waiting == "queued");
-  CHECK(r.cs.requests()[0].waiting == "moving");
+  for (std::size_t i = 1; i < 4; ++i) CHECK(r.cs.requests()[i].waiting == Waiting::queued);
+  CHECK(r.cs.requests()[0].waiting == Waiting::moving);
 
   r.at(2.0);
   r.robot.succeed(r.bus);  // first ends: 99 is refused, 2 is accepted and waits for its container
-  CHECK(r.cs.requests()[2].waiting == "waiting_container");
-  CHECK(r.cs.requests()[3].waiting == "queued");
+  CHECK(r.cs.requests()[2].waiting == Waiting::waiting_container);
+  CHECK(r.cs.requests()[3].waiting == Waiting::queued);
   CHECK(logged(r.bus, "getProduct").size() == 3);  // 9 not looked up yet
   r.at(3.0);
   r.container_arrives();
@@ -230,7 +230,7 @@ TEST_CASE("productservice outage: productservice_unavailable after the timeout",
   r.at(10.0);
   r.load(1);
   r.load(2);  // queued behind it
-  CHECK(r.cs.requests()[0].waiting == "product_lookup");
+  CHECK(r.cs.requests()[0].waiting == Waiting::product_lookup);
   r.at(14.9);
   r.cs.tick(14.9, r.bus);
   r.bus.deliver();
@@ -241,7 +241,7 @@ TEST_CASE("productservice outage: productservice_unavailable after the timeout",
   r.bus.deliver();
   REQUIRE(!r.client.replies().empty());
   CHECK(r.client.replies().front() == "loadRefused: refused(productservice_unavailable)");
-  CHECK(r.cs.requests()[0].outcome == "rejected");
+  CHECK(r.cs.requests()[0].outcome == Outcome::rejected);
   CHECK(r.cs.requests()[0].t_decided == 15.0);
   // the next one was asked only now, and answered
   CHECK(r.client.replies().back() == "loadedProduct: slot(SLOT1)");
@@ -258,7 +258,7 @@ TEST_CASE("a late look-up answer for another product is ignored", "[cargoservice
   r.bus.reply("getProductAnswer", "productservice", "cargoservice",
               R"(product({"productId":1,"name":"a","weight":100}))");  // about 1, not 2
   r.bus.deliver();
-  CHECK(r.cs.requests()[1].waiting == "product_lookup");
+  CHECK(r.cs.requests()[1].waiting == Waiting::product_lookup);
   CHECK(logged(r.bus, "loadedProduct").empty());
 }
 
@@ -271,7 +271,7 @@ TEST_CASE("a container that arrived before the acceptance is remembered", "[carg
   REQUIRE(r.robot.moves.size() == 1);
   CHECK(r.robot.moves[0].payload == "product(SLOT1)");
   CHECK(r.robot.moves[0].seq > seq_of(r.bus, "loadedProduct", "slot(SLOT1)"));
-  CHECK(r.cs.requests()[0].waiting == "moving");
+  CHECK(r.cs.requests()[0].waiting == Waiting::moving);
 }
 
 TEST_CASE("without a container the accepted request waits; a container that left does not count", "[cargoservice]") {
@@ -280,8 +280,8 @@ TEST_CASE("without a container the accepted request waits; a container that left
   r.container_taken();
   r.load(1);
   CHECK(r.robot.moves.empty());
-  CHECK(r.cs.requests()[0].waiting == "waiting_container");
-  CHECK(r.cs.requests()[0].outcome == "pending");
+  CHECK(r.cs.requests()[0].waiting == Waiting::waiting_container);
+  CHECK(r.cs.requests()[0].outcome == Outcome::pending);
   r.container_arrives();
   CHECK(r.robot.moves.size() == 1);
 }
@@ -297,7 +297,7 @@ TEST_CASE("a container left at the port by a request that did not take it is not
     r.load(4);
     CHECK(r.last_reply() == "loadedProduct: slot(SLOT1)");
     CHECK(r.robot.moves.empty());
-    CHECK(r.cs.requests()[1].waiting == "waiting_container");
+    CHECK(r.cs.requests()[1].waiting == Waiting::waiting_container);
     r.container_taken();
     CHECK_FALSE(r.cs.left_at_port());
     CHECK(r.robot.moves.empty());
@@ -318,7 +318,7 @@ TEST_CASE("a container left at the port by a request that did not take it is not
       CHECK_FALSE(r.cs.left_at_port());
     } else {
       CHECK(r.robot.moves.empty());
-      CHECK(r.cs.requests()[1].waiting == "waiting_container");
+      CHECK(r.cs.requests()[1].waiting == Waiting::waiting_container);
     }
   }
   SECTION("failed with the container on board: the port holds nobody's container") {
@@ -346,7 +346,7 @@ TEST_CASE("sonar_error stops, lights the LED, and nothing new starts; problem_so
   r.load(2);
   CHECK(r.robot.moves.empty());
   CHECK(logged(r.bus, "getProduct").size() == 1);
-  CHECK(r.cs.requests()[1].waiting == "queued");
+  CHECK(r.cs.requests()[1].waiting == Waiting::queued);
   r.sonar("sonar_error", "out_of_range");  // a second error changes nothing
   CHECK(logged(r.bus, "stop").size() == 1);
 
@@ -388,13 +388,13 @@ TEST_CASE("every request ends in exactly one outcome, pending ones say what they
   r.load(3);
   const auto& q = r.cs.requests();
   REQUIRE(q.size() == 4);
-  CHECK(q[0].outcome == "loaded");
-  CHECK(q[0].waiting.empty());
-  CHECK(q[1].outcome == "rejected");
-  CHECK(q[2].outcome == "pending");
-  CHECK(q[2].waiting == "waiting_container");
-  CHECK(q[3].outcome == "pending");
-  CHECK(q[3].waiting == "queued");
+  CHECK(q[0].outcome == Outcome::loaded);
+  CHECK(!q[0].waiting.has_value());
+  CHECK(q[1].outcome == Outcome::rejected);
+  CHECK(q[2].outcome == Outcome::pending);
+  CHECK(q[2].waiting == Waiting::waiting_container);
+  CHECK(q[3].outcome == Outcome::pending);
+  CHECK(q[3].waiting == Waiting::queued);
   CHECK(q[0].seq < q[1].seq);
   const auto& slots = r.cs.slots();
   CHECK(slots[0].status == SlotStatus::occupied);
@@ -421,7 +421,7 @@ TEST_CASE("a look-up answer whose productId an int cannot hold is about no produ
   // 4294967297 = 2^32 + 1: cut to an int it would be product 1
   r.bus.reply("getProductAnswer", "productservice", "cargoservice", R"(product({"productId":4294967297,"name":"a","weight":100}))");
   r.bus.deliver();
-  CHECK(r.cs.requests()[0].waiting == "product_lookup");
+  CHECK(r.cs.requests()[0].waiting == Waiting::product_lookup);
   CHECK(logged(r.bus, "loadedProduct").empty());
   CHECK(logged(r.bus, "loadRefused").empty());
   // the real answer still decides it
