@@ -279,7 +279,9 @@ endforeach()
 foreach(tc serve/soak:122 qak/catalog-reject-productservice-unavailable:59 qak/catalog-mongodb-products:49
            qakenv/load:44 qakenv/hostile:44 catalog-as-library:30 wenv/client-loaded:26 qaksys/e2e-mqtt:21
            qaksys/e2e-renamed:21 qaksys/e2e-default:21 serve/e2e-browser:18 catalog-golden-hashes:15
-           wenv/client-plan:13 wire/course-client-twin:11)
+           wenv/client-plan:13 wire/course-client-twin:11 serve/qak-system:55 qakenv/commanded:49
+           qak/catalog-mqtt-reject-productservice-unavailable:65 qak/catalog-renamed-mongodb-products:52
+           qak/catalog-mqtt-mongodb-products:50)
   string(REPLACE ":" ";" tc ${tc})
   list(GET tc 0 tname)
   list(GET tc 1 tcost)
