@@ -236,7 +236,7 @@ else()
   add_test(NAME serve/soak COMMAND sh -c "echo 'serve/soak: python3 not found (scripts/setup.sh installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
   set_tests_properties(serve/soak PROPERTIES SKIP_RETURN_CODE 77)
 endif()
-set_tests_properties(serve/soak PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+set_tests_properties(serve/soak PROPERTIES TIMEOUT 400)
 
 # the built-in cargo logic loaded as the cargo-level plug-in (build/libcargo.so) gives the same
 # events.jsonl, report and state hash as in process, over the whole catalog
