@@ -261,6 +261,26 @@ bool finite_body(const sim::VisualBody& b) {
   return b.color.a > 0.001f;
 }
 
+bool same_rgba(const sim::Rgba& a, const sim::Rgba& b) { return a.r == b.r && a.g == b.g && a.b == b.b && a.a == b.a; }
+
+// whether two scenes draw the same pixels: everything the backend reads (the HUD is not its part)
+bool same_drawing(const sim::SceneView& a, const sim::SceneView& b) {
+  if (a.hold_w_m != b.hold_w_m || a.hold_h_m != b.hold_h_m || a.cell_m != b.cell_m || a.cols != b.cols ||
+      a.rows != b.rows || a.robot_x != b.robot_x || a.robot_y != b.robot_y || a.robot_yaw_rad != b.robot_yaw_rad ||
+      a.bodies.size() != b.bodies.size() || a.beams.size() != b.beams.size())
+    return false;
+  for (size_t i = 0; i < a.bodies.size(); ++i) {
+    const sim::VisualBody &x = a.bodies[i], &y = b.bodies[i];
+    if (x.shape != y.shape || x.half != y.half || x.pos != y.pos || x.quat != y.quat || !same_rgba(x.color, y.color) ||
+        x.emissive != y.emissive || x.label != y.label || x.role != y.role)
+      return false;
+  }
+  for (size_t i = 0; i < a.beams.size(); ++i)
+    if (a.beams[i].from != b.beams[i].from || a.beams[i].to != b.beams[i].to || !same_rgba(a.beams[i].color, b.beams[i].color))
+      return false;
+  return true;
+}
+
 float luminance(const sim::Rgba& c) { return 0.299f * c.r + 0.587f * c.g + 0.114f * c.b; }
 
 // flat things lying on the floor (markings): they receive shadows and cast none
@@ -371,10 +391,19 @@ class OsMesaRenderer final : public Renderer::Impl {
   std::string info() const override { return info_; }
 
   Image render(const sim::SceneView& scene, const std::string& camera) override {
+    // nothing drawn has changed since the last frame (a robot at rest, a pause): the last
+    // read-back is still the picture; only the HUD (drawn by the caller) differs
+    if (!rgba_.empty() && camera == last_camera_ && same_drawing(scene, last_scene_)) return flip(rgba_);
     make_current();
     const detail::Camera cam = detail::make_camera(scene, camera, w_, h_, detail::scene_region_width(opts));
     build_items(scene, cam);
     scene_pass(scene, cam);
+    last_camera_ = camera;
+    last_scene_.bodies = scene.bodies;
+    last_scene_.beams = scene.beams;
+    last_scene_.hold_w_m = scene.hold_w_m, last_scene_.hold_h_m = scene.hold_h_m, last_scene_.cell_m = scene.cell_m;
+    last_scene_.cols = scene.cols, last_scene_.rows = scene.rows;
+    last_scene_.robot_x = scene.robot_x, last_scene_.robot_y = scene.robot_y, last_scene_.robot_yaw_rad = scene.robot_yaw_rad;
     return read_back();
   }
 
@@ -854,12 +883,16 @@ class OsMesaRenderer final : public Renderer::Impl {
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     rgba_.resize(static_cast<size_t>(w_) * h_ * 4);
     glReadPixels(0, 0, w_, h_, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
+    return flip(rgba_);
+  }
+
+  Image flip(const std::vector<std::uint8_t>& rgba) const {
     // GL rows run bottom up: flip while dropping alpha. Each pixel goes as one 4-byte store whose
     // last byte (alpha) the next pixel overwrites: a third of the stores of byte by byte. The last
     // pixel of the image, which has no next one, is copied byte by byte.
     Image img(w_, h_);
     for (int y = 0; y < h_; ++y) {
-      const std::uint8_t* src = &rgba_[static_cast<size_t>(h_ - 1 - y) * w_ * 4];
+      const std::uint8_t* src = &rgba[static_cast<size_t>(h_ - 1 - y) * w_ * 4];
       std::uint8_t* dst = &img.rgb[static_cast<size_t>(y) * w_ * 3];
       const int n = y + 1 < h_ ? w_ : w_ - 1;
       for (int x = 0; x < n; ++x) std::memcpy(dst + 3 * x, src + 4 * x, 4);
@@ -881,6 +914,9 @@ class OsMesaRenderer final : public Renderer::Impl {
   std::map<int, Program> programs_;
   std::map<std::string, Label> labels_;
   std::vector<DrawItem> opaque_, translucent_, labels_items_;
+  // what the last frame drew (its HUD left out) and with which camera: rgba_ holds its pixels
+  sim::SceneView last_scene_;
+  std::string last_camera_;
 };
 
 }  // namespace

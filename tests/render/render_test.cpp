@@ -161,6 +161,19 @@ TEST_CASE("the same scene renders to the same bytes", "[render]") {
   auto r2 = Renderer::create(o);
   r2->render(test::tf25_scene({.robot_col = 3, .robot_row = 4}));
   CHECK(r2->render(s) == a);
+  // a repeated scene reuses the last picture (nothing drawn again): still the bytes of a fresh
+  // renderer, and a change of one body after repeats is drawn (not the stale picture)
+  sim::SceneView moved = s;
+  REQUIRE(!moved.bodies.empty());
+  moved.bodies.back().pos[0] += 0.25;
+  auto r3 = Renderer::create(o);
+  const Image m1 = r3->render(moved);
+  CHECK(m1 != a);
+  CHECK(r2->render(s) == a);
+  CHECK(r2->render(moved) == m1);
+  CHECK(r2->render(moved) == m1);
+  CHECK(r2->render(s) == a);
+  CHECK(r2->render(s, "top") != a);  // another camera is drawn anew
   // the PNG files written twice are byte-identical
   const std::string d = sample_dir();
   REQUIRE(write_png(a, d + "/det-a.png"));
