@@ -1,7 +1,8 @@
 // render_bench: how fast the hold is drawn, and what pictures cost a whole run.
 //
-// 1. rendering alone: frames per second of Renderer::render (OSMesa, llvmpipe) of one scene from
-//    a real run of the default day (the robot carrying a container, HUD on), at 640x480 and
+// 1. rendering alone: frames per second of Renderer::render (OSMesa, llvmpipe) of two consecutive
+//    scenes from a real run of the default day drawn in turn (the robot carrying a container, HUD
+//    on), at 640x480 and
 //    1280x720, per camera, without and with 2x anti-aliasing (what the stills use);
 //    and the PNG encoding of a 1280x720 still;
 // 2. the real-time factor (simulated s / wall s) of the default day with no pictures, with the
@@ -55,11 +56,14 @@ double cpu_now() {
 
 // frames per second of rendering one scene n times; *cpu_ms: CPU time per frame, ms (the figure a
 // shared machine disturbs least)
-double fps(render::Renderer& r, const sim::SceneView& s, int n, double* cpu_ms) {
-  r.render(s);  // warm-up: shaders, label textures
+// scenes: two consecutive frames of the run, drawn in turn (a scene repeated is not drawn again:
+// the renderer reuses its last picture, which would time nothing but the HUD)
+double fps(render::Renderer& r, const sim::SceneView* s, int n, double* cpu_ms) {
+  r.render(s[0]);  // warm-up: shaders, label textures
+  r.render(s[1]);
   const double c0 = cpu_now();
   const auto t0 = Clock::now();
-  for (int i = 0; i < n; ++i) r.render(s);
+  for (int i = 0; i < n; ++i) r.render(s[i % 2]);
   const double wall = seconds(Clock::now() - t0);
   *cpu_ms = 1000 * (cpu_now() - c0) / n;
   return n / wall;
@@ -142,24 +146,32 @@ int main(int argc, char** argv) {
   const scenarios::ScenarioDef sc = scenarios::default_scenario();
 
   // a scene from a real run: the first frame with a container on the robot's deck
-  std::optional<sim::SceneView> scene;
+  // and the next frame (0.1 s later: the robot has moved)
+  std::optional<sim::SceneView> scene, next;
   {
     scenarios::RunOptions opt;
     std::atomic<bool> stop{false};
+    bool found = false;
     opt.frame_hz = 10;
     opt.on_frame = [&](double, const sim::SceneView& s) {
       if (stop) return;
+      if (found) {
+        next = s;
+        stop = true;
+        return;
+      }
       scene = s;
-      stop = !s.hud.robot_task.empty() && s.hud.robot_task.find("carry") != std::string::npos;
+      found = !s.hud.robot_task.empty() && s.hud.robot_task.find("carry") != std::string::npos;
     };
     opt.interrupt = &stop;
     scenarios::run_scenario(sc, opt);
   }
-  if (!scene) {
+  if (!scene || !next) {
     std::fprintf(stderr, "render_bench: the default day gave no frame\n");
     return 1;
   }
-  std::printf("render_bench: scene at t=%.2f s (%zu bodies, task \"%s\"), %d frames per figure, %d repeats\n", scene->hud.t,
+  const sim::SceneView pair[2] = {*scene, *next};
+  std::printf("render_bench: scenes at t=%.2f and %.2f s in turn (%zu bodies, task \"%s\"), %d frames per figure, %d repeats\n", scene->hud.t, next->hud.t,
               scene->bodies.size(), scene->hud.robot_task.c_str(), frames, repeats);
 
   // 1. rendering alone
@@ -188,7 +200,7 @@ int main(int argc, char** argv) {
     std::vector<double> v, cpu;
     for (int i = 0; i < repeats; ++i) {
       double ms = 0;
-      v.push_back(fps(*r, *scene, frames, &ms));
+      v.push_back(fps(*r, pair, frames, &ms));
       cpu.push_back(ms);
     }
     const std::string name = std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + (c.samples > 1 ? " 2x MSAA" : "");
