@@ -207,7 +207,7 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo
   echo "## (d) Rendering"
   echo
-  echo "\`build/render_bench $VIDEO_REPEATS 100 0\` (bench/render_bench.cpp): frames/s of one scene of the default day"
+  echo "\`build/render_bench $VIDEO_REPEATS 100 0\` (bench/render_bench.cpp): frames/s of two consecutive scenes of the default day, drawn in turn"
   echo "(the robot carrying), OSMesa (software rendering), HUD and shadows on. The real-time factor with"
   echo "--video is in (a, f) above."
   echo
