@@ -36,6 +36,8 @@ function(cargotwin_target_options tgt)
     get_target_property(type ${tgt} TYPE)
     if(tgt MATCHES "^test_" AND TARGET cargotwin_test_pch)
       target_precompile_headers(${tgt} REUSE_FROM cargotwin_test_pch)
+    elseif(type STREQUAL "MODULE_LIBRARY" OR type STREQUAL "SHARED_LIBRARY")
+      # plug-ins hide their symbols (-fvisibility=hidden), which clang refuses to mix with a PCH made without
     elseif(type STREQUAL "EXECUTABLE")
       target_precompile_headers(${tgt} REUSE_FROM cargotwin_pch_exe)
     else()
