@@ -399,11 +399,7 @@ class OsMesaRenderer final : public Renderer::Impl {
     build_items(scene, cam);
     scene_pass(scene, cam);
     last_camera_ = camera;
-    last_scene_.bodies = scene.bodies;
-    last_scene_.beams = scene.beams;
-    last_scene_.hold_w_m = scene.hold_w_m, last_scene_.hold_h_m = scene.hold_h_m, last_scene_.cell_m = scene.cell_m;
-    last_scene_.cols = scene.cols, last_scene_.rows = scene.rows;
-    last_scene_.robot_x = scene.robot_x, last_scene_.robot_y = scene.robot_y, last_scene_.robot_yaw_rad = scene.robot_yaw_rad;
+    last_scene_ = scene;
     return read_back();
   }
 
@@ -914,7 +910,7 @@ class OsMesaRenderer final : public Renderer::Impl {
   std::map<int, Program> programs_;
   std::map<std::string, Label> labels_;
   std::vector<DrawItem> opaque_, translucent_, labels_items_;
-  // what the last frame drew (its HUD left out) and with which camera: rgba_ holds its pixels
+  // what the last frame drew and with which camera (same_drawing ignores its HUD): rgba_ holds its pixels
   sim::SceneView last_scene_;
   std::string last_camera_;
 };
