@@ -467,6 +467,16 @@ struct QakEnvironment::Impl {
     j["line"] = l;
     log(std::move(j));
   }
+  // a message for basicrobot24, from its TCP context or (the alarm) the event topic. The wire's alarm
+  // also goes on the bus (as a dispatch the physical robot does not act on: the plan stops after its
+  // current move, as basicrobot24's does), for the expectations
+  void to_basicrobot(const QakMsg& m, int conn) {
+    if (m.type == sim::MsgType::event && m.id == "alarm") bus_send(sim::MsgType::dispatch, "alarm", k_robot, "basicrobot", wire::print(m.content));
+    wire::Output o;
+    br24->handle(m, conn, o);
+    out(o);
+  }
+
   // the topic's messages: the system's events, as a QAK context reads them (the alarm goes to
   // basicrobot24, as on its TCP context); our own events coming back are counted, not logged
   void mqtt_drain() {
@@ -492,12 +502,7 @@ struct QakEnvironment::Impl {
         error(0, "", "mqtt " + r.topic + ": a " + std::string(wire::type_name(m.type)) + " on the event topic (only events travel there); dropped", r.line);
         continue;
       }
-      if (m.id == "alarm") {
-        bus_send(sim::MsgType::dispatch, "alarm", k_robot, "basicrobot", wire::print(m.content));
-        wire::Output o;
-        br24->handle(m, 0, o);
-        out(o);
-      }
+      if (m.id == "alarm") to_basicrobot(m, 0);
     }
   }
 
@@ -662,12 +667,7 @@ struct QakEnvironment::Impl {
     }
     if (in.listener == l_robot) {
       if (m.receiver == "gripper") return on_gripper(m, in.conn, in.line);
-      // the wire's alarm also goes on the bus (as a dispatch the physical robot does not act on:
-      // the plan stops after its current move, as basicrobot24's does), for the expectations
-      if (m.type == sim::MsgType::event && m.id == "alarm") bus_send(sim::MsgType::dispatch, "alarm", k_robot, "basicrobot", wire::print(m.content));
-      wire::Output o;
-      br24->handle(m, in.conn, o);
-      out(o);
+      to_basicrobot(m, in.conn);
     } else if (in.listener == l_products) {
       if (m.type == sim::MsgType::event) return;  // the productservice has no event
       static const std::vector<std::string> ids{"createProduct", "getProduct", "deleteProduct", "getAllProducts"};

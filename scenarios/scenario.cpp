@@ -733,10 +733,7 @@ struct ScenarioParser : Checker {
     }
     if (v.contains("profile") && !v.contains("qak")) return;  // the profile names the system's context
     const std::string hp = string(need(v, "qak", "/system", "the system's QAK context as HOST:PORT (or a \"profile\" that names it)"), "/system/qak");
-    const auto colon = hp.rfind(':');
-    const std::string port = colon == std::string::npos ? "" : hp.substr(colon + 1);
-    if (colon == std::string::npos || colon == 0 || port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos ||
-        std::stoi(port) < 1 || std::stoi(port) > 65535)
+    if (!wire::parse_endpoint(hp))
       fail("/system/qak", "\"" + hp + "\" is not HOST:PORT with a port 1..65535 (e.g. \"localhost:8000\")");
   }
 
