@@ -9,7 +9,8 @@
 #   (e) batch scaling: the catalog with -j1 and -j2
 #   (f) peak memory of a headless run and of a video run (/usr/bin/time)
 #   and the instruction counts of the default day under callgrind (repeatable on a loaded machine).
-#   It also rewrites docs/FIDELITY.md (fidelity_bench: the robot's physics against closed forms).
+#   It also rewrites docs/FIDELITY.md (fidelity_bench: the robot's physics against closed forms)
+#   and docs/PEER.md (twin_bench: the MuJoCo peer leg by leg, simulated figures only).
 #
 # usage: bench/run.sh [--quick]     (--quick: one repeat of everything, no callgrind: checks the script)
 # env:   BUILD=build  REPEATS=9  BATCH_REPEATS=5  VIDEO_REPEATS=3  CALLGRIND=1  KEEP_TMP=
@@ -87,7 +88,9 @@ done
 
 # (b, c) twin vs bare world, and the MuJoCo peer
 log "twin_bench ($REPEATS repeats)"
-"$BUILD/twin_bench" "$REPEATS" "$BUILD/twin_bench_hold.xml" "$BUILD/twin_bench_poses.csv" >"$TMP/twin.md"
+# (the leg-by-leg comparison depends on simulated time only: it rewrites docs/PEER.md)
+"$BUILD/twin_bench" "$REPEATS" "$BUILD/twin_bench_hold.xml" "$BUILD/twin_bench_poses.csv" docs/PEER.md >"$TMP/twin.md" ||
+  log "twin_bench: a check failed (see BENCH.md's section b, c)"
 
 # (d) rendering
 log "render_bench ($VIDEO_REPEATS repeats, frames only: the runs with video are measured above)"
@@ -199,10 +202,13 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "\`build/twin_bench $REPEATS\` (bench/twin_bench.cpp). The bare replay steps the same hold world"
   echo "(HoldWorld::physics_step: motor drives, gripper servo, Bullet) with the commands recorded from"
   echo "the twin before every physics step; no bus, controllers, recorder or invariant monitor. The peer"
-  echo "comparison drives the robot alone (no containers) with the same wheel commands through the same"
-  echo "drive law in both engines; the MuJoCo model is written by twin_bench from the same layout and"
-  echo "robot parameters (kept in \`$BUILD/twin_bench_hold.xml\`; both robots' poses, second by second, in"
-  echo "\`$BUILD/twin_bench_poses.csv\`)."
+  echo "is the same hold in MuJoCo (the robot with its sprung casters, the fixtures, the containers as free"
+  echo "bodies, the clamp; bench/mujoco_peer.hpp), written by twin_bench from the same layout and robot"
+  echo "parameters and driven by the same recorded wheel and gripper commands through the same drive law:"
+  echo "its steps/s are measured on the same day's work as the bare replay's. The model is kept in"
+  echo "\`$BUILD/twin_bench_hold.xml\`, both robots' poses, second by second, in \`$BUILD/twin_bench_poses.csv\`;"
+  echo "the leg-by-leg comparison (each \`moverobot\` leg from Bullet's state at its start) is in"
+  echo "[docs/PEER.md](docs/PEER.md)."
   cat "$TMP/twin.md"
   echo
   echo "## (d) Rendering"

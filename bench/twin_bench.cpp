@@ -1,31 +1,44 @@
 // twin_bench: what the twin costs over its physics, and how it compares with a peer engine.
 //
-// 1. record : the default day runs once in the full twin; before every physics step the runner hands
-//             over the commands about to act (wheel-speed set points, brake, gripper) and the bench
-//             notes the containers the timeline delivered or removed at that step.
-// 2. twin   : the default day in the full twin (run_scenario: bus, controllers, timeline, recorder,
-//             invariant monitor), REPEATS times: wall time, physics steps/s, real-time factor.
-// 3. bare   : the same hold world, stepped by HoldWorld::physics_step alone with the recorded commands
-//             and deliveries replayed (no bus, no controllers, no recorder, no invariant monitor): the
-//             robot's motor drives and the gripper's servo turn the commands into torques, and Bullet
-//             steps. The world's state hash before the last step must equal the twin's (same world,
-//             same commands, same trajectory); the bench says whether it did.
-// 4. peer   : the robot alone in the hold (no containers) driven by the same recorded wheel commands,
-//             in Bullet (HoldWorld) and in MuJoCo (an MJCF model written from the same layout and
-//             robot parameters: masses, inertias, wheel radius, friction, time step), each through
-//             the same drive law; steps/s of both, and how far apart the two robots end up.
+// 1. record : the default day runs once in the full twin (scenarios::Run); before every physics step
+//             the runner hands over the commands about to act (wheel-speed set points, brake,
+//             gripper) and the bench notes the containers the timeline delivered or removed, and
+//             where each `moverobot` leg starts and ends (the request and its reply on the bus). At a
+//             leg's start it keeps the Bullet state: the chassis' pose and velocity, the wheels'
+//             angles and speeds, the drive law's integrators, every container's pose and velocity,
+//             and the one in the clamp.
+// 2. twin   : the default day in the full twin (run_scenario), REPEATS times: wall time, steps/s.
+// 3. bare   : the same hold world stepped by HoldWorld::physics_step alone with the recorded
+//             commands and deliveries (no bus, controllers, recorder or invariant monitor). Its state
+//             hash before the last step must equal the twin's; the bench says whether it did.
+// 4. peer   : the same hold in MuJoCo (bench/mujoco_peer.hpp: the robot with its sprung casters,
+//             the fixtures, the containers as free bodies, the clamp), driven by the same recorded
+//             commands, wheels and gripper, through the same drive law:
+//             - the whole day from HOME, against the bare replay (the same work in both engines):
+//               steps/s of both and how far apart the robots end up;
+//             - leg by leg: MuJoCo starts each leg from Bullet's state at the leg's start and
+//               replays that leg's commands; the end-pose difference of every leg, and how far each
+//               engine ends from the no-slip model (the pose dead-reckoned from its own wheel angles:
+//               the closed forms of docs/FIDELITY.md, v = r(wl + wr)/2, yaw rate r(wl - wr)/2b).
 //
-// Each timed figure is measured REPEATS times; median, min and max are printed as Markdown table rows
-// (the bench/run.sh script puts them into BENCH.md).
+// Timed figures are Markdown table rows on stdout (bench/run.sh puts them into BENCH.md); the leg
+// table depends on simulated time only and goes to PEER_MD (docs/PEER.md).
 //
-// usage: twin_bench [REPEATS] [MJCF_OUT] [POSES_CSV]
-//   REPEATS default 5; MJCF_OUT: where to write the MuJoCo model; POSES_CSV: both robots' poses, per second
+// usage: twin_bench [REPEATS] [MJCF_OUT] [POSES_CSV] [PEER_MD]
+//   REPEATS default 5; MJCF_OUT: where to write the MuJoCo model; POSES_CSV: both robots' poses, per
+//   second of the day; PEER_MD: the leg-by-leg comparison as a Markdown page.
+//        twin_bench --check    (CTest: one repeat, the model in the working folder, nothing else kept;
+//                               exit 77 when built without MuJoCo, 1 then if CI is set)
+// exit: 0; 1 when the comparison could not be made (MuJoCo refused the model, or diverged), or the
+//   bench's own checks failed (the replay's hash, the drive law's copy).
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <numbers>
 #include <sstream>
 #include <string>
@@ -36,9 +49,22 @@
 #include "robot/ddr.hpp"
 #include "scenarios/runner.hpp"
 #include "scenarios/scenario.hpp"
+#include "sim/bus.hpp"
 
 #ifdef CARGOTWIN_HAVE_MUJOCO
-#include <mujoco/mujoco.h>
+#include "bench/mujoco_peer.hpp"
+#else
+namespace cargotwin::bench {
+struct BodyState {
+  double pos[3] = {0, 0, 0}, quat[4] = {1, 0, 0, 0}, lin[3] = {0, 0, 0}, ang[3] = {0, 0, 0};
+};
+struct PoseSample {
+  double x = 0, y = 0, yaw = 0;
+};
+struct ContainerSpec {
+  double mass_kg = 0, friction = 0;
+};
+}  // namespace cargotwin::bench
 #endif
 
 using namespace cargotwin;
@@ -47,7 +73,8 @@ using namespace cargotwin::bench;
 namespace {
 
 constexpr double pi = std::numbers::pi;
-
+double deg(double a) { return a * 180.0 / pi; }
+double wrap(double a) { return std::remainder(a, 2 * pi); }
 
 // one Markdown table row: what | median | min | max | unit
 void row(const std::string& what, const std::vector<double>& v, const char* unit, const char* fmt = "%.1f") {
@@ -60,19 +87,92 @@ void row(const std::string& what, const std::vector<double>& v, const char* unit
   std::fflush(stdout);
 }
 
+// a body's state in Bullet's frame (the World API speaks the hold frame: y and the pseudo-vectors'
+// x and z change sign; sim/world.hpp)
+BodyState body_state(const sim::World& w, sim::BodyId id) {
+  const auto p = w.pose(id);
+  const auto v = w.linear_velocity(id);
+  const auto a = w.angular_velocity(id);
+  BodyState s;
+  const double pos[3] = {p.pos[0], -p.pos[1], p.pos[2]};
+  const double quat[4] = {p.quat[3], -p.quat[0], p.quat[1], -p.quat[2]};
+  const double lin[3] = {v[0], -v[1], v[2]};
+  const double ang[3] = {-a[0], a[1], -a[2]};
+  std::copy(pos, pos + 3, s.pos);
+  std::copy(quat, quat + 4, s.quat);
+  std::copy(lin, lin + 3, s.lin);
+  std::copy(ang, ang + 3, s.ang);
+  return s;
+}
+
+// the wheel's rotation relative to the chassis about the axle (Bullet frame quaternions, w x y z)
+double wheel_angle(const BodyState& chassis, const BodyState& wheel) {
+  const double* a = chassis.quat;  // conj(a) * b
+  const double* b = wheel.quat;
+  const double w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+  const double y = a[0] * b[2] - a[2] * b[0] + a[3] * b[1] - a[1] * b[3];
+  return 2 * std::atan2(y, w);
+}
+
+// Robot::wheel_speed, from outside: the wheel's spin relative to the chassis, forward positive
+double wheel_speed(const sim::World& w, const robot::Robot& r, int i) {
+  const auto wheel = r.wheel(i == 0 ? robot::Wheel::left : robot::Wheel::right);
+  return w.angular_velocity_in(wheel, r.chassis())[1] - w.angular_velocity_in(r.chassis(), r.chassis())[1];
+}
+
+PoseSample pose_of(const robot::RobotTruth& t) { return {t.x_m, t.y_m, t.yaw_rad}; }
+
+// the no-slip model of a differential drive (docs/FIDELITY.md's closed forms), dead-reckoned from
+// the true wheel angles: what a rigid robot on rigid ground would do with the wheels' turns
+struct NoSlip {
+  PoseSample p;
+  void step(const robot::RobotParams& rp, double wl, double wr, double dt) {
+    const double ds = rp.wheel_radius_m * 0.5 * (wl + wr) * dt;
+    const double dpsi = rp.wheel_radius_m * (wl - wr) / (2 * rp.wheel_half_track_m) * dt;  // hold frame: + turns right
+    p.x += ds * std::cos(p.yaw + 0.5 * dpsi);
+    p.y += ds * std::sin(p.yaw + 0.5 * dpsi);
+    p.yaw += dpsi;
+  }
+};
+
 // what the timeline did to the world before a physics step
 struct WorldEvent {
   std::size_t step;
-  bool deliver;  // else: the container at the IOPort was removed
+  bool deliver;      // else: the container was removed (at the IOPort)
+  int index;         // into HoldWorld::containers()
   int pid;
   double mass_kg;
+  BodyState state;   // where it was delivered
+};
+
+// a `moverobot` leg of the recorded day: Bullet's state at its start and its end
+struct Leg {
+  std::size_t start = 0, end = 0;  // physics steps [start, end)
+  std::string what;                // the request's payload
+  bool done = false;               // moverobotdone (else moverobotfailed)
+  BodyState chassis;
+  double wheel_angle[2] = {0, 0}, wheel_rate[2] = {0, 0};
+  robot::DriveLaw drive;
+  std::vector<std::pair<int, BodyState>> present;  // the containers in the hold
+  int clamped = -1;                                // the container in the clamp (holding), or -1
+  sim::GripperState gripper = sim::GripperState::empty;
+  double payload_kg = 0;
+  PoseSample b_start, b_end;
+  NoSlip b_noslip;
+  double b_wheel_z = 0;  // Bullet's wheel centres' height, summed over the leg's steps and wheels
 };
 
 struct Recording {
   std::vector<sim::Commands> cmds;  // one per physics step
   std::vector<WorldEvent> events;
-  std::uint64_t last_hash = 0;      // the world's state hash before the last physics step
-  double sim_time_s = 0;
+  std::vector<ContainerSpec> specs;  // by container index
+  std::vector<Leg> legs;
+  std::vector<PoseSample> poses;     // at each whole second (before that second's first step)
+  std::uint64_t last_hash = 0;       // the world's state hash before the last physics step
+  bool drive_copy_exact = true;      // the bench's copy of the drive law followed the robot's bit for bit
+  std::vector<std::pair<bool, sim::Vec3>> final_containers;  // by index: in the hold, centre (hold frame) after the last step
+  int unfinished_legs = 0;
+  int legs_in_stroke = 0;            // legs that started with the clamp in a stroke (not replayable as holding)
 };
 
 // the hold world exactly as the runner builds it
@@ -80,22 +180,87 @@ hold::HoldWorldConfig world_config(const scenarios::ScenarioDef& sc) { return sc
 
 Recording record(const scenarios::ScenarioDef& sc) {
   Recording rec;
-  std::size_t present = 0, known = 0;
+  std::vector<bool> present;
+  std::size_t seen = 0;
+  const sim::Bus* bus = nullptr;
+  robot::DriveLaw copy;  // the robot's drive law, run alongside it: its state at any leg's start
+  Leg open;
+  bool is_open = false;
+  const std::size_t per_s = static_cast<std::size_t>(std::lround(sc.config.physics_hz));
   scenarios::RunOptions opt;
   opt.on_physics_step = [&](const hold::HoldWorld& hw, const sim::Commands& cmd) {
+    const std::size_t k = rec.cmds.size();
+    const auto& w = hw.world();
+    const auto& rb = hw.robot();
+    const auto& rp = rb.params();
     const auto& ks = hw.containers();
-    for (; known < ks.size(); ++known) {
-      rec.events.push_back({rec.cmds.size(), true, ks[known].pid, ks[known].mass_kg});
-      ++present;
+    for (std::size_t i = present.size(); i < ks.size(); ++i) {
+      rec.specs.push_back({ks[i].mass_kg, w.friction(ks[i].body)});
+      rec.events.push_back({k, true, static_cast<int>(i), ks[i].pid, ks[i].mass_kg, body_state(w, ks[i].body)});
+      present.push_back(true);
     }
-    std::size_t now = 0;
-    for (const auto& k : ks) now += k.present ? 1 : 0;
-    for (; present > now; --present) rec.events.push_back({rec.cmds.size(), false, 0, 0});
+    for (std::size_t i = 0; i < ks.size(); ++i)
+      if (present[i] && !ks[i].present) {
+        rec.events.push_back({k, false, static_cast<int>(i), ks[i].pid, ks[i].mass_kg, {}});
+        present[i] = false;
+      }
+    double wr[2];
+    for (int i = 0; i < 2; ++i) {
+      wr[i] = wheel_speed(w, rb, i);
+      if (copy.angle[i] != rb.wheel_angle(i == 0 ? robot::Wheel::left : robot::Wheel::right)) rec.drive_copy_exact = false;
+    }
+    // legs: the request opens one, its reply closes it (the state before this step's physics)
+    const auto& log = bus->log();
+    for (; seen < log.size(); ++seen) {
+      const sim::Message& m = log[seen];
+      if (is_open && (m.id == "moverobotdone" || m.id == "moverobotfailed")) {
+        open.end = k;
+        open.done = m.id == "moverobotdone";
+        open.b_end = pose_of(rb.truth());
+        rec.legs.push_back(open);
+        is_open = false;
+      } else if (!is_open && m.id == "moverobot" && m.type == sim::MsgType::request) {
+        open = Leg{};
+        open.start = k;
+        open.what = m.payload;
+        open.chassis = body_state(w, rb.chassis());
+        for (int i = 0; i < 2; ++i) {
+          open.wheel_angle[i] = wheel_angle(open.chassis, body_state(w, rb.wheel(i == 0 ? robot::Wheel::left : robot::Wheel::right)));
+          open.wheel_rate[i] = wr[i];
+        }
+        open.drive = copy;
+        for (std::size_t i = 0; i < ks.size(); ++i)
+          if (ks[i].present) {
+            open.present.push_back({static_cast<int>(i), body_state(w, ks[i].body)});
+            if (hw.carrying() && hw.place(ks[i]).where == hold::ContainerPlace::robot) {
+              open.clamped = static_cast<int>(i);
+              open.payload_kg = ks[i].mass_kg;
+            }
+          }
+        open.gripper = hw.gripper_state();
+        if (open.gripper == sim::GripperState::taking || open.gripper == sim::GripperState::releasing) ++rec.legs_in_stroke;
+        open.b_start = pose_of(rb.truth());
+        open.b_noslip.p = open.b_start;
+        is_open = true;
+      }
+    }
+    if (is_open) {
+      open.b_noslip.step(rp, wr[0], wr[1], w.dt());
+      for (auto wh : {robot::Wheel::left, robot::Wheel::right}) open.b_wheel_z += w.pose(rb.wheel(wh)).pos[2];
+    }
+    for (int i = 0; i < 2; ++i) copy.torque(rp, i, wr[i], cmd, w.dt());
+    if (k % per_s == 0) rec.poses.push_back(pose_of(rb.truth()));
     rec.cmds.push_back(cmd);
-    rec.last_hash = hw.world().state_hash();
+    rec.last_hash = w.state_hash();
   };
-  const auto r = scenarios::run_scenario(sc, opt);
-  rec.sim_time_s = r.record.sim_time_s;
+  scenarios::Run run(sc, opt);
+  bus = &run.bus();
+  while (run.step()) {
+  }
+  for (const auto& k : run.world().containers())
+    rec.final_containers.push_back({k.present, k.present ? run.world().world().pose(k.body).pos : sim::Vec3{0, 0, 0}});
+  const auto r = run.finish();
+  if (is_open) ++rec.unfinished_legs;
   if (!r.passed) std::fprintf(stderr, "twin_bench: warning: the recorded run of %s did not pass\n", sc.name.c_str());
   return rec;
 }
@@ -116,136 +281,168 @@ std::uint64_t replay(const scenarios::ScenarioDef& sc, const Recording& rec) {
   return h;
 }
 
-// the robot's pose in the hold frame, sampled once per simulated second
-struct PoseSample {
-  double x, y, yaw;
+struct Fig {
+  double cm = 0, deg = 0;
 };
-
-// the wheel commands alone (no gripper): what the peer comparison replays
-sim::Commands wheels_only(sim::Commands c) {
-  c.gripper = sim::GripperCommand::none;
-  c.gripper_hold = false;
-  return c;
-}
-
-std::vector<PoseSample> robot_only_bullet(const scenarios::ScenarioDef& sc, const Recording& rec) {
-  hold::HoldWorld hw(world_config(sc));
-  std::vector<PoseSample> out;
-  const std::size_t per_s = static_cast<std::size_t>(std::lround(sc.config.physics_hz));
-  for (std::size_t s = 0; s < rec.cmds.size(); ++s) {
-    hw.physics_step(wheels_only(rec.cmds[s]));
-    if ((s + 1) % per_s == 0 || s + 1 == rec.cmds.size()) {
-      const auto t = hw.robot().truth();
-      out.push_back({t.x_m, t.y_m, t.yaw_rad});
-    }
-  }
-  return out;
-}
+Fig gap(const PoseSample& a, const PoseSample& b) { return {100 * std::hypot(a.x - b.x, a.y - b.y), deg(std::abs(wrap(a.yaw - b.yaw)))}; }
 
 #ifdef CARGOTWIN_HAVE_MUJOCO
 
-// the MJCF model of the same hold and robot, in Bullet's frame (X = x, Y = -y, Z = z: right-handed,
-// z up). Static fixtures are the hold world's own boxes and frictions (HoldWorld::fixture_boxes).
-// Friction: Bullet multiplies the two bodies' coefficients; MuJoCo takes the higher-priority geom's,
-// so the robot's geoms carry priority 1 and the product with the floor's coefficient. The motor's
-// rotor inertia, which Bullet adds to the wheel's inertia about its axle, is the hinge's armature here
-// (MuJoCo requires a body's principal moments to satisfy the triangle inequality).
-std::string mjcf(const hold::HoldWorld& hw) {
-  const auto& cfg = hw.config();
-  const auto& p = cfg.robot;
-  const double mu_floor = cfg.floor_friction;
-  std::ostringstream x;
-  x.precision(9);
-  x << "<mujoco model=\"cargotwin-hold\">\n"
-    << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
-    << "  <option timestep=\"" << hw.world().dt() << "\" gravity=\"0 0 -9.81\"/>\n"
-    << "  <worldbody>\n";
-  int n = 0;
-  for (const auto& b : hw.fixture_boxes()) {
-    x << "    <geom name=\"" << b.role << n++ << "\" type=\"box\" size=\"" << b.half[0] << " " << b.half[1] << " " << b.half[2]
-      << "\" pos=\"" << b.pos[0] << " " << -b.pos[1] << " " << b.pos[2] << "\" friction=\"" << b.friction << " 0 0\"/>\n";
+// the whole day in MuJoCo from HOME: the same commands and deliveries; poses at whole seconds
+std::vector<PoseSample> mujoco_day(MjPeer& peer, const Recording& rec, std::size_t per_s, bool& ok) {
+  std::vector<PoseSample> out;
+  peer.reset();
+  std::size_t e = 0;
+  for (std::size_t s = 0; s < rec.cmds.size(); ++s) {
+    for (; e < rec.events.size() && rec.events[e].step == s; ++e) {
+      if (rec.events[e].deliver) peer.place(rec.events[e].index, rec.events[e].state);
+      else peer.park(rec.events[e].index);
+    }
+    if (s % per_s == 0) out.push_back(peer.pose());
+    peer.step(rec.cmds[s]);
   }
-  const auto start = hw.world().pose(hw.robot().chassis());
-  const double hh = 0.5 * (p.chassis_top_m - p.chassis_bottom_m);
-  const double r2 = p.chassis_radius_m * p.chassis_radius_m, h = 2 * hh, zc = p.chassis_bottom_m + hh;
-  const double ixx = p.chassis_mass_kg * (3 * r2 + h * h) / 12.0 + p.chassis_mass_kg * zc * zc;
-  const double izz = 0.5 * p.chassis_mass_kg * r2;
-  const double iw = 0.5 * p.wheel_mass_kg * p.wheel_radius_m * p.wheel_radius_m;
-  x << "    <body name=\"chassis\" pos=\"" << start.pos[0] << " " << -start.pos[1] << " 0\" euler=\"0 0 " << -start.yaw << "\">\n"
-    << "      <freejoint/>\n"
-    << "      <inertial pos=\"0 0 0\" mass=\"" << p.chassis_mass_kg << "\" diaginertia=\"" << ixx << " " << ixx << " " << izz << "\"/>\n"
-    << "      <geom type=\"cylinder\" size=\"" << p.chassis_radius_m << " " << hh << "\" pos=\"0 0 " << zc << "\" priority=\"1\" friction=\""
-    << p.deck_friction * mu_floor << " 0 0\"/>\n"
-    << "      <geom type=\"box\" size=\"" << p.deck_half_m << " " << p.deck_half_m << " " << 0.5 * p.deck_thickness_m << "\" pos=\"0 0 "
-    << p.chassis_top_m + 0.5 * p.deck_thickness_m << "\" priority=\"1\" friction=\"" << p.deck_friction * mu_floor << " 0 0\"/>\n";
-  for (double s : {1.0, -1.0})
-    x << "      <geom type=\"sphere\" size=\"" << p.caster_radius_m << "\" pos=\"" << s * p.caster_offset_m << " 0 "
-      << p.caster_radius_m + p.caster_lift_m << "\" priority=\"1\" friction=\"" << p.caster_friction * mu_floor << " 0 0\"/>\n";
-  for (int i = 0; i < 2; ++i) {
-    const double side = i == 0 ? 1.0 : -1.0;
-    x << "      <body name=\"" << (i == 0 ? "wheel_left" : "wheel_right") << "\" pos=\"0 " << side * p.wheel_half_track_m << " "
-      << p.wheel_radius_m << "\">\n"
-      << "        <joint name=\"" << (i == 0 ? "left" : "right") << "\" type=\"hinge\" axis=\"0 1 0\" armature=\""
-      << p.rotor_inertia_kgm2 << "\"/>\n"
-      << "        <inertial pos=\"0 0 0\" mass=\"" << p.wheel_mass_kg << "\" diaginertia=\"" << iw << " " << iw << " " << iw << "\"/>\n"
-      << "        <geom type=\"sphere\" size=\"" << p.wheel_radius_m << "\" priority=\"1\" friction=\"" << p.wheel_friction * mu_floor
-      << " 0 0\"/>\n"
-      << "      </body>\n";
-  }
-  x << "    </body>\n  </worldbody>\n"
-    << "  <actuator>\n    <motor joint=\"left\" gear=\"1\"/>\n    <motor joint=\"right\" gear=\"1\"/>\n  </actuator>\n"
-    << "</mujoco>\n";
-  return x.str();
+  ok = peer.finite();
+  return out;
 }
 
-struct MjRun {
-  std::vector<PoseSample> poses;
+struct LegResult {
+  PoseSample end;
+  NoSlip noslip;
+  double wheel_z = 0;  // summed over steps and wheels
   bool ok = true;
 };
 
-MjRun robot_only_mujoco(const mjModel* m, const Recording& rec, const robot::RobotParams& p, double physics_hz) {
-  MjRun out;
-  mjData* d = mj_makeData(m);
-  const int body = mj_name2id(m, mjOBJ_BODY, "chassis");
-  const int dof[2] = {m->jnt_dofadr[mj_name2id(m, mjOBJ_JOINT, "left")], m->jnt_dofadr[mj_name2id(m, mjOBJ_JOINT, "right")]};
-  robot::DriveLaw drive;  // the robot's own drive law (robot/ddr.hpp), applied to the MuJoCo model
-  const double dt = m->opt.timestep;
-  const std::size_t per_s = static_cast<std::size_t>(std::lround(physics_hz));
-  for (std::size_t s = 0; s < rec.cmds.size(); ++s) {
-    for (int i = 0; i < 2; ++i) d->ctrl[i] = drive.torque(p, i, d->qvel[dof[i]], rec.cmds[s], dt);
-    mj_step(m, d);
-    if ((s + 1) % per_s == 0 || s + 1 == rec.cmds.size()) {
-      const mjtNum* xp = d->xpos + 3 * body;
-      const mjtNum* xm = d->xmat + 9 * body;
-      // Bullet's frame back to the hold's: y and the yaw change sign
-      out.poses.push_back({xp[0], -xp[1], -std::atan2(xm[3], xm[0])});
-      if (!std::isfinite(xp[0])) out.ok = false;
-    }
+// one leg in MuJoCo from Bullet's state at its start, with that leg's commands and deliveries
+LegResult mujoco_leg(MjPeer& peer, const Recording& rec, const Leg& leg, const robot::RobotParams& rp) {
+  LegResult out;
+  peer.reset();
+  peer.set_robot(leg.chassis, leg.wheel_angle, leg.wheel_rate, leg.drive);
+  for (const auto& [k, s] : leg.present) peer.place(k, s);
+  if (leg.clamped >= 0) peer.clamp_holding(leg.clamped);
+  peer.set_time(leg.start);
+  out.noslip.p = leg.b_start;
+  const double dt = peer.model()->opt.timestep;
+  for (std::size_t s = leg.start; s < leg.end; ++s) {
+    for (const auto& e : rec.events)
+      if (e.step == s && s > leg.start) {  // those at the start are in the leg's state already
+        if (e.deliver) peer.place(e.index, e.state);
+        else peer.park(e.index);
+      }
+    out.noslip.step(rp, peer.wheel_rate(0), peer.wheel_rate(1), dt);
+    peer.step(rec.cmds[s]);
+    out.wheel_z += peer.wheel_height(0) + peer.wheel_height(1);
   }
-  mj_deleteData(d);
+  out.end = peer.pose();
+  out.ok = peer.finite();
   return out;
 }
+
+// MuJoCo's contacts made stiffer than its defaults, towards Bullet's hard contacts: the shortest
+// time constant MuJoCo accepts (two steps) and a higher impedance. (Its no-slip pass on top of that,
+// 20 iterations, made the day diverge at once.)
+std::vector<MjContact> alternative_contacts(double dt) {
+  MjContact stiff;
+  stiff.name = "stiff";
+  stiff.solref_timeconst = 2 * dt;
+  stiff.solimp_dmin = 0.99;
+  stiff.solimp_dmax = 0.999;
+  return {stiff};
+}
+
+struct Model {
+  mjModel* m = nullptr;
+  std::string path;
+  ~Model() {
+    if (m) mj_deleteModel(m);
+  }
+};
+
+bool load(Model& out, const hold::HoldWorld& hw, const Recording& rec, const MjContact& c, const std::string& path) {
+  std::ofstream(path) << mjcf(hw, rec.specs, c);
+  char err[1000] = "";
+  out.m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
+  out.path = path;
+  if (!out.m) std::printf("\nMuJoCo could not load the model %s: %s\n", path.c_str(), err);
+  return out.m != nullptr;
+}
+
+// the leg table for one contact setting, and its summary
+struct LegTable {
+  std::vector<Fig> diff, b_slip, m_slip;
+  std::vector<LegResult> res;
+  double m_sink_mm = 0, b_sink_mm = 0;
+  bool ok = true;
+};
+
+LegTable run_legs(MjPeer& peer, const Recording& rec, const robot::RobotParams& rp) {
+  LegTable t;
+  double bz = 0, mz = 0, n = 0;
+  for (const auto& leg : rec.legs) {
+    const LegResult r = mujoco_leg(peer, rec, leg, rp);
+    t.ok = t.ok && r.ok;
+    t.res.push_back(r);
+    t.diff.push_back(gap(leg.b_end, r.end));
+    t.b_slip.push_back(gap(leg.b_end, leg.b_noslip.p));
+    t.m_slip.push_back(gap(r.end, r.noslip.p));
+    bz += leg.b_wheel_z;
+    mz += r.wheel_z;
+    n += 2.0 * static_cast<double>(leg.end - leg.start);
+  }
+  if (n > 0) {
+    t.b_sink_mm = 1000 * (rp.wheel_radius_m - bz / n);
+    t.m_sink_mm = 1000 * (rp.wheel_radius_m - mz / n);
+  }
+  return t;
+}
+
+std::vector<double> cm_of(const std::vector<Fig>& v) {
+  std::vector<double> o;
+  for (const auto& f : v) o.push_back(f.cm);
+  return o;
+}
+std::vector<double> deg_of(const std::vector<Fig>& v) {
+  std::vector<double> o;
+  for (const auto& f : v) o.push_back(f.deg);
+  return o;
+}
+std::size_t worst(const std::vector<double>& v) { return static_cast<std::size_t>(std::max_element(v.begin(), v.end()) - v.begin()); }
 
 #endif
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const int repeats = argc > 1 ? std::atoi(argv[1]) : 5;
-  const std::string mjcf_out = argc > 2 ? argv[2] : "";
-  const std::string poses_csv = argc > 3 ? argv[3] : "";
+  // --check (CTest): one repeat, no files kept, and the exit status says whether the comparison held
+  const bool check = argc > 1 && std::string(argv[1]) == "--check";
+  const int repeats = check ? 1 : argc > 1 ? std::atoi(argv[1]) : 5;
+  const std::string mjcf_out = !check && argc > 2 ? argv[2] : "";
+  const std::string poses_csv = !check && argc > 3 ? argv[3] : "";
+  const std::string peer_md = !check && argc > 4 ? argv[4] : "";
+#ifndef CARGOTWIN_HAVE_MUJOCO
+  if (check) {
+    // a missing peer is a skip on a developer's machine, a failure in CI (scripts/setup.sh installs it)
+    std::printf("twin_bench: built without MuJoCo (libmujoco-dev was not found when configuring)\n");
+    return std::getenv("CI") ? 1 : 77;
+  }
+#endif
   if (repeats < 1) {
-    std::fprintf(stderr, "twin_bench: usage: twin_bench [REPEATS >= 1] [MJCF_OUT]\n");
+    std::fprintf(stderr, "twin_bench: usage: twin_bench [REPEATS >= 1] [MJCF_OUT] [POSES_CSV] [PEER_MD]\n");
     return 2;
   }
   const scenarios::ScenarioDef sc = scenarios::default_scenario();
+  int status = 0;
 
   // 1. the recording
   const Recording rec = record(sc);
   const double steps = static_cast<double>(rec.cmds.size());
   const double sim_s = steps / sc.config.physics_hz;
-  std::printf("<!-- twin_bench: %s, %.0f physics steps (%.2f s simulated at %.0f Hz), %zu container events, %d repeats -->\n",
-              sc.name.c_str(), steps, sim_s, sc.config.physics_hz, rec.events.size(), repeats);
+  const std::size_t per_s = static_cast<std::size_t>(std::lround(sc.config.physics_hz));
+  std::printf("<!-- twin_bench: %s, %.0f physics steps (%.2f s simulated at %.0f Hz), %zu container events, %zu moverobot legs, %d repeats -->\n",
+              sc.name.c_str(), steps, sim_s, sc.config.physics_hz, rec.events.size(), rec.legs.size(), repeats);
+  if (!rec.drive_copy_exact) {
+    std::printf("\nThe bench's copy of the drive law did not follow the robot's: the legs' start states are not Bullet's.\n");
+    status = 1;
+  }
 
   // 2. the full twin and 3. the bare replay, interleaved so that a change of load hits both alike
   std::vector<double> twin_wall, bare_wall, twin_sps, bare_sps, twin_rtf, bare_rtf, ratio;
@@ -275,77 +472,186 @@ int main(int argc, char** argv) {
   row("bare replay, real-time factor", bare_rtf, "x", "%.0f");
   row("twin wall / bare wall (same run)", ratio, "", "%.3f");
   std::printf("\nReplay trajectory identical to the twin's (world state hash before the last step): **%s**\n", same ? "yes" : "NO");
+  if (!same) status = 1;
 
-  // 4. the peer: the robot alone, the same wheel commands, Bullet and MuJoCo
-  std::vector<double> bt_sps;
-  std::vector<PoseSample> bt_poses;
-  for (int i = 0; i < repeats; ++i) {
-    const auto t0 = Clock::now();
-    bt_poses = robot_only_bullet(sc, rec);
-    bt_sps.push_back(steps / seconds(Clock::now() - t0));
-  }
-  std::printf("\n### peer: the robot alone in the hold, the same recorded wheel commands\n\n");
-  std::printf("| figure | median | min | max | unit |\n|---|---|---|---|---|\n");
-  row("Bullet 3.24 (HoldWorld, robot only), physics steps/s", bt_sps, "steps/s", "%.0f");
 #ifdef CARGOTWIN_HAVE_MUJOCO
+  // 4. the peer: the same hold, the same commands, Bullet (the bare replay) and MuJoCo
   const hold::HoldWorld model_src(world_config(sc));
-  const std::string xml = mjcf(model_src);
-  const std::string path = mjcf_out.empty() ? "twin_bench_hold.xml" : mjcf_out;
-  std::ofstream(path) << xml;
-  char err[1000] = "";
-  mjModel* m = mj_loadXML(path.c_str(), nullptr, err, sizeof err);
-  if (!m) {
-    std::printf("\nMuJoCo could not load the model %s: %s\n", path.c_str(), err);
-    return 1;
-  }
-  std::vector<double> mj_sps, sp_ratio;
-  MjRun mj;
+  const auto& rp = model_src.config().robot;
+  const MjContact contact;  // MuJoCo's own contact defaults
+  Model model;
+  if (!load(model, model_src, rec, contact, mjcf_out.empty() ? "twin_bench_hold.xml" : mjcf_out)) return 1;
+  MjPeer peer(model.m, model_src, rec.specs);
+
+  std::vector<double> bt_sps, mj_sps, sp_ratio;
+  std::vector<PoseSample> mj_poses;
+  bool day_ok = true;
   for (int i = 0; i < repeats; ++i) {
     const auto t0 = Clock::now();
-    mj = robot_only_mujoco(m, rec, model_src.config().robot, sc.config.physics_hz);
-    mj_sps.push_back(steps / seconds(Clock::now() - t0));
-    sp_ratio.push_back(bt_sps[static_cast<std::size_t>(i)] / mj_sps.back());
+    (void)replay(sc, rec);
+    bt_sps.push_back(steps / seconds(Clock::now() - t0));
+    const auto t1 = Clock::now();
+    mj_poses = mujoco_day(peer, rec, per_s, day_ok);
+    mj_sps.push_back(steps / seconds(Clock::now() - t1));
+    sp_ratio.push_back(bt_sps.back() / mj_sps.back());
   }
-  row(std::string("MuJoCo ") + mj_versionString() + " (same model in MJCF), physics steps/s", mj_sps, "steps/s", "%.0f");
+  std::vector<std::pair<bool, std::array<double, 3>>> mj_final;  // the containers after the day in MuJoCo: parked, centre
+  for (std::size_t k = 0; k < rec.specs.size(); ++k) mj_final.push_back({peer.container_parked(static_cast<int>(k)), peer.container_pos(static_cast<int>(k))});
+  std::printf("\n### peer: the same hold in MuJoCo (robot, sprung casters, containers, clamp), the same recorded commands\n\n");
+  std::printf("| figure | median | min | max | unit |\n|---|---|---|---|---|\n");
+  row("Bullet 3.24 (HoldWorld, bare replay of the day), physics steps/s", bt_sps, "steps/s", "%.0f");
+  row(std::string("MuJoCo ") + mj_versionString() + " (the same hold in MJCF, the same day), physics steps/s", mj_sps, "steps/s", "%.0f");
   row("Bullet steps/s / MuJoCo steps/s", sp_ratio, "", "%.2f");
-  // how close: the two robots' poses, second by second and at the end
-  double max_d = 0, at = 0;
-  const std::size_t n = std::min(bt_poses.size(), mj.poses.size());
-  for (std::size_t i = 0; i < n; ++i) {
-    const double dd = std::hypot(bt_poses[i].x - mj.poses[i].x, bt_poses[i].y - mj.poses[i].y);
-    if (dd > max_d) {
-      max_d = dd;
-      at = static_cast<double>(i + 1);
-    }
-  }
-  auto deg = [](double a) { return a * 180.0 / pi; };
+
+  // the whole day, open loop from HOME
+  const std::size_t n = std::min(rec.poses.size(), mj_poses.size());
   if (!poses_csv.empty()) {
     std::ofstream f(poses_csv);
     f << "t_s,bullet_x_m,bullet_y_m,bullet_yaw_deg,mujoco_x_m,mujoco_y_m,mujoco_yaw_deg\n";
     for (std::size_t i = 0; i < n; ++i)
-      f << i + 1 << "," << bt_poses[i].x << "," << bt_poses[i].y << "," << deg(bt_poses[i].yaw) << "," << mj.poses[i].x << ","
-        << mj.poses[i].y << "," << deg(mj.poses[i].yaw) << "\n";
+      f << i << "," << rec.poses[i].x << "," << rec.poses[i].y << "," << deg(rec.poses[i].yaw) << "," << mj_poses[i].x << "," << mj_poses[i].y
+        << "," << deg(mj_poses[i].yaw) << "\n";
   }
-  auto wrap = [](double a) { return std::remainder(a, 2 * pi); };
-  const auto& b = bt_poses.back();
-  const auto& q = mj.poses.back();
-  std::printf("\nModel: `%s` (ngeom %d, nbody %d, timestep %.6f s, MuJoCo's default solver). Final pose after the same %.0f commands "
-              "(hold frame):\n\n",
-              path.c_str(), m->ngeom, m->nbody, m->opt.timestep, steps);
-  std::printf("| engine | x (m) | y (m) | yaw (deg) |\n|---|---|---|---|\n");
-  std::printf("| Bullet | %.4f | %.4f | %.2f |\n| MuJoCo | %.4f | %.4f | %.2f |\n", b.x, b.y, deg(wrap(b.yaw)), q.x, q.y, deg(wrap(q.yaw)));
-  // open-loop replay: differences in each turn add up; the table shows how they grow along the run
-  std::printf("\n| after | distance between the two robots (m) | yaw difference (deg) |\n|---|---|---|\n");
-  for (double frac : {0.05, 0.1, 0.25, 0.5, 1.0}) {
-    const std::size_t i = std::min(n - 1, static_cast<std::size_t>(std::ceil(frac * static_cast<double>(n))) - 1);
-    std::printf("| %.0f s (%.0f%%) | %.4f | %.2f |\n", static_cast<double>(i + 1), 100 * frac,
-                std::hypot(bt_poses[i].x - mj.poses[i].x, bt_poses[i].y - mj.poses[i].y), deg(std::abs(wrap(bt_poses[i].yaw - mj.poses[i].yaw))));
+  const Fig day_end = gap(rec.poses[n - 1], mj_poses[n - 1]);
+
+  // leg by leg
+  const LegTable legs = run_legs(peer, rec, rp);
+  const auto dcm = cm_of(legs.diff), ddeg = deg_of(legs.diff);
+  std::ostringstream md;
+  char buf[512];
+  auto put = [&](const char* fmt, auto... a) {
+    std::snprintf(buf, sizeof buf, fmt, a...);
+    md << buf;
+  };
+  const std::size_t nl = rec.legs.size();
+  std::size_t within = 0;
+  for (const auto& f : legs.diff) within += (f.cm <= 1.0 && f.deg <= 1.0) ? 1 : 0;
+  const std::size_t wc = nl ? worst(dcm) : 0, wd = nl ? worst(ddeg) : 0;
+  put("The whole day, open loop from HOME (%.0f s): the two robots end %.2f cm and %.2f deg apart. An open-loop replay adds up "
+      "every leg's difference, and a robot a few centimetres off its track meets the bays' walls with its container; how the gap "
+      "grows:\n\n| after | apart (cm) | yaw difference (deg) |\n|---|---|---|\n",
+      static_cast<double>(n - 1), day_end.cm, day_end.deg);
+  for (double frac : {0.1, 0.25, 0.5, 0.75, 1.0}) {
+    const std::size_t i = std::min(n - 1, static_cast<std::size_t>(std::lround(frac * static_cast<double>(n - 1))));
+    const Fig f = gap(rec.poses[i], mj_poses[i]);
+    put("| %zu s | %.2f | %.2f |\n", i, f.cm, f.deg);
   }
-  std::printf("\nFinal distance %.4f m, yaw difference %.2f deg; largest distance along the way %.4f m (at t=%.0f s)%s.\n",
-              std::hypot(b.x - q.x, b.y - q.y), deg(std::abs(wrap(b.yaw - q.yaw))), max_d, at, mj.ok ? "" : " (MuJoCo diverged: NaN)");
-  mj_deleteModel(m);
+  md << "\n";
+  if (nl) {
+    const Stats sc_ = stats(dcm), sd = stats(ddeg);
+    put("Legs: %zu `moverobot` legs; %zu within 1 cm and 1 deg. End-pose difference: median %.2f cm and %.2f deg; worst %.2f cm (leg %zu) "
+        "and %.2f deg (leg %zu).\n\n",
+        nl, within, sc_.median, sd.median, sc_.max, wc + 1, sd.max, wd + 1);
+    const Stats bs = stats(cm_of(legs.b_slip)), ms = stats(cm_of(legs.m_slip));
+    const Stats bsd = stats(deg_of(legs.b_slip)), msd = stats(deg_of(legs.m_slip));
+    put("Against the no-slip model (each engine's end pose against the pose dead-reckoned from its own wheel angles): Bullet median %.2f cm / "
+        "%.2f deg, worst %.2f cm / %.2f deg; MuJoCo median %.2f cm / %.2f deg, worst %.2f cm / %.2f deg.\n\n",
+        bs.median, bsd.median, bs.max, bsd.max, ms.median, msd.median, ms.max, msd.max);
+    put("Wheel sinkage (the wheel radius less the wheel centre's mean height over the legs): Bullet %.3f mm, MuJoCo %.3f mm.\n\n", legs.b_sink_mm,
+        legs.m_sink_mm);
+  }
+  // where the containers ended (the day replayed in MuJoCo above, last repeat)
+  md << "Containers after the day (hold frame):\n\n| container | mass (kg) | Bullet x, y, z (m) | MuJoCo x, y, z (m) | apart (cm) |\n|---|---|---|---|---|\n";
+  for (std::size_t k = 0; k < rec.final_containers.size() && k < rec.specs.size(); ++k) {
+    const auto& [in, b] = rec.final_containers[k];
+    const auto& [parked, q] = mj_final[k];
+    if (!in || parked) {
+      put("| %zu | %.0f | %s | %s | |\n", k + 1, rec.specs[k].mass_kg, in ? "in the hold" : "removed", parked ? "removed" : "in the hold");
+      continue;
+    }
+    put("| %zu | %.0f | %.3f, %.3f, %.3f | %.3f, %.3f, %.3f | %.2f |\n", k + 1, rec.specs[k].mass_kg, b[0], b[1], b[2], q[0], q[1], q[2],
+        100 * std::hypot(b[0] - q[0], b[1] - q[1], b[2] - q[2]));
+  }
+  md << "\n";
+
+  // the same legs with MuJoCo's contacts set otherwise: how much of the difference is theirs
+  std::vector<std::string> other_lines;
+  for (const MjContact& alt : alternative_contacts(model.m->opt.timestep)) {
+    Model am;
+    if (!load(am, model_src, rec, alt, model.path + "." + std::to_string(other_lines.size() + 1) + ".xml")) return 1;
+    MjPeer ap(am.m, model_src, rec.specs);
+    const LegTable t = run_legs(ap, rec, rp);
+    bool aok = true;
+    const auto ad = mujoco_day(ap, rec, per_s, aok);
+    const Fig ae = gap(rec.poses[n - 1], ad[std::min(n, ad.size()) - 1]);
+    const Stats c = stats(cm_of(t.diff)), g = stats(deg_of(t.diff)), ms = stats(cm_of(t.m_slip)), msd = stats(deg_of(t.m_slip));
+    std::size_t in = 0;
+    for (const auto& f : t.diff) in += (f.cm <= 1.0 && f.deg <= 1.0) ? 1 : 0;
+    std::snprintf(buf, sizeof buf,
+                  "| %s (solref %.4g s, solimp %.3g..%.3g, noslip %d) | %zu / %zu | %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.3f | %.2f, %.2f%s |\n",
+                  alt.name, alt.solref_timeconst, alt.solimp_dmin, alt.solimp_dmax, alt.noslip_iterations, in, t.diff.size(), c.median, g.median, c.max,
+                  g.max, ms.median, msd.median, t.m_sink_mm, ae.cm, ae.deg, (t.ok && aok) ? "" : " (diverged)");
+    other_lines.push_back(buf);
+  }
+  if (!other_lines.empty() && nl) {
+    const Stats c = stats(dcm), g = stats(ddeg), ms = stats(cm_of(legs.m_slip)), msd = stats(deg_of(legs.m_slip));
+    put("MuJoCo's contact settings and the legs (Bullet's own figures are those above; its sinkage %.3f mm):\n\n", legs.b_sink_mm);
+    md << "| MuJoCo contacts | legs within 1 cm, 1 deg | Bullet - MuJoCo median (cm, deg) | worst (cm, deg) | MuJoCo vs no-slip median (cm, deg) | "
+          "MuJoCo sinkage (mm) | day end (cm, deg) |\n|---|---|---|---|---|---|---|\n";
+    put("| %s (solref %.4g s, solimp %.3g..%.3g, noslip %d) | %zu / %zu | %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.3f | %.2f, %.2f |\n", contact.name,
+        contact.solref_timeconst, contact.solimp_dmin, contact.solimp_dmax, contact.noslip_iterations, within, nl, c.median, g.median, c.max, g.max,
+        ms.median, msd.median, legs.m_sink_mm, day_end.cm, day_end.deg);
+    for (const auto& l : other_lines) md << l;
+    md << "\n";
+  }
+  std::printf("\n%s", md.str().c_str());
+  if (!day_ok || !legs.ok) {
+    std::printf("MuJoCo diverged (NaN, or an acceleration it reset the run for) in the %s.\n", !day_ok ? "day's replay" : "legs");
+    status = 1;
+  }
+  // the check (CTest): every leg within the issue's target, 1 cm and 1 deg (issue 17)
+  constexpr double leg_cm_bound = 1.0, leg_deg_bound = 1.0;
+  if (check) {
+    for (std::size_t i = 0; i < nl; ++i)
+      if (legs.diff[i].cm > leg_cm_bound || legs.diff[i].deg > leg_deg_bound) {
+        std::printf("leg %zu (%s): Bullet and MuJoCo end %.2f cm and %.2f deg apart (bound %.1f cm, %.1f deg)\n", i + 1, rec.legs[i].what.c_str(),
+                    legs.diff[i].cm, legs.diff[i].deg, leg_cm_bound, leg_deg_bound);
+        status = 1;
+      }
+    if (nl == 0) {
+      std::printf("no moverobot leg was recorded\n");
+      status = 1;
+    }
+    std::printf("twin_bench --check: %s\n", status == 0 ? "passed" : "FAILED");
+  }
+
+  if (!peer_md.empty()) {
+    std::ostringstream page;
+    page << "# The MuJoCo peer, leg by leg\n\n"
+         << "Written by `bench/twin_bench` (bench/run.sh; simulated time only, so the figures do not depend on the machine's load). "
+         << "Do not edit by hand.\n\n"
+         << "The default day runs once in the twin (Bullet). Each `moverobot` leg (from the request to its reply) is then replayed in MuJoCo "
+         << "from Bullet's state at the leg's start: the chassis' pose and velocity, the wheels' angles and speeds, the drive law's "
+         << "integrators and brake, every container's pose and velocity, and the one in the clamp. Both engines get the same recorded "
+         << "wheel and gripper commands through the same drive law (`robot::DriveLaw`); the MuJoCo model (`bench/mujoco_peer.hpp`) is "
+         << "written from the same robot parameters and hold fixtures as the Bullet world: chassis, hinged wheels with the rotor's "
+         << "inertia, the sprung casters' spring-damper and rolling resistance (as `Robot` computes them), their bump-stop housings, the "
+         << "containers as free bodies and the clamp (x stroke servo, y locked, z free, rotations locked).\n\n"
+         << "The no-slip columns compare each engine with the closed forms of docs/FIDELITY.md: the pose dead-reckoned from that engine's "
+         << "own wheel angles (v = r(wl + wr)/2, yaw rate r(wl - wr)/2b) against where its chassis really ended.\n\n";
+    std::snprintf(buf, sizeof buf, "MuJoCo %s, contacts: %s (solref %.4g s, solimp %.3g..%.3g, noslip iterations %d); %d bodies, %d geoms; time step %.6f s.\n\n",
+                  mj_versionString(), contact.name, contact.solref_timeconst, contact.solimp_dmin, contact.solimp_dmax, contact.noslip_iterations,
+                  model.m->nbody, model.m->ngeom, model.m->opt.timestep);
+    page << buf;
+    page << md.str();
+    page << "| leg | start (s) | steps | request | payload (kg) | Bullet: moved (cm, deg) | Bullet - MuJoCo (cm) | (deg) | Bullet vs no-slip (cm, deg) | "
+            "MuJoCo vs no-slip (cm, deg) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for (std::size_t i = 0; i < nl; ++i) {
+      const Leg& L = rec.legs[i];
+      const Fig moved = gap(L.b_start, L.b_end);
+      std::snprintf(buf, sizeof buf, "| %zu | %.2f | %zu | %s%s | %.0f | %.1f, %.1f | %.2f | %.2f | %.2f, %.2f | %.2f, %.2f |\n", i + 1,
+                    static_cast<double>(L.start) / sc.config.physics_hz, L.end - L.start, L.what.c_str(), L.done ? "" : " (failed)", L.payload_kg,
+                    moved.cm, moved.deg, legs.diff[i].cm, legs.diff[i].deg, legs.b_slip[i].cm, legs.b_slip[i].deg, legs.m_slip[i].cm,
+                    legs.m_slip[i].deg);
+      page << buf;
+    }
+    if (rec.legs_in_stroke) page << "\n" << rec.legs_in_stroke << " legs started during a gripper stroke (replayed with the clamp open).\n";
+    std::ofstream(peer_md) << page.str();
+  }
 #else
+  (void)poses_csv;
+  (void)peer_md;
   std::printf("\nMuJoCo: not built (libmujoco-dev was not found when configuring; scripts/setup.sh installs it).\n");
 #endif
-  return 0;
+  return status;
 }

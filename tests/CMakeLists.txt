@@ -55,6 +55,13 @@ endforeach()
 add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
 set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300 DISABLED TRUE)
 
+# the MuJoCo peer (bench/twin_bench.cpp): the default day recorded once, replayed bare and in MuJoCo,
+# and every moverobot leg replayed in MuJoCo from Bullet's state at its start; fails when MuJoCo
+# refuses the model or diverges, the replay leaves the twin's trajectory, or a leg ends outside the
+# bound the bench states (skipped, exit 77, when built without MuJoCo; a failure then if CI is set)
+add_test(NAME bench/twin-peer COMMAND twin_bench --check WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+set_tests_properties(bench/twin-peer PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
 # a controller compiled separately (C, a shared library), loaded by the twin through the C entry point
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
 target_include_directories(test_plugin_controller PRIVATE ${PROJECT_SOURCE_DIR})

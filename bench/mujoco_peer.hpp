@@ -1,0 +1,459 @@
+#pragma once
+// The hold in MuJoCo, for twin_bench's peer comparison: the same robot (chassis, hinged wheels with
+// the rotor's inertia, sprung casters, the bump-stop housings), the hold's fixtures, the containers
+// as free bodies and the gripper's clamp, written as MJCF from the same parameters the Bullet world
+// is built from (robot::RobotParams, HoldWorld::fixture_boxes, the containers' masses), and stepped
+// with the same laws: the robot's drive law (robot::DriveLaw), the casters' spring-damper and ball
+// rolling resistance as Robot::caster_forces computes them, and the clamp's stroke as
+// HoldWorld::gripper_step drives it.
+//
+// Frames: MuJoCo's world frame is Bullet's (X = x, Y = -y, Z = z of the hold frame, right-handed);
+// body frames are the Bullet bodies' (chassis origin on the floor below the axle midpoint, which is
+// also its centre of mass). Hold-frame poses come out of pose().
+//
+// Only twin_bench includes this (bench/CMakeLists.txt links MuJoCo into twin_bench alone).
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "hold/hold_world.hpp"
+#include "robot/ddr.hpp"
+#include "robot/params.hpp"
+#include "sim/controller.hpp"
+
+namespace cargotwin::bench {
+
+// a body's state in Bullet's (= MuJoCo's) world frame: origin, orientation (w, x, y, z), linear
+// velocity of the origin (the centre of mass), angular velocity (world axes)
+struct BodyState {
+  double pos[3] = {0, 0, 0};
+  double quat[4] = {1, 0, 0, 0};
+  double lin[3] = {0, 0, 0};
+  double ang[3] = {0, 0, 0};
+};
+
+// the hold-frame pose of a robot
+struct PoseSample {
+  double x = 0, y = 0, yaw = 0;
+};
+
+// a container as the peer builds it
+struct ContainerSpec {
+  double mass_kg = 0;
+  double friction = 0;  // its own coefficient (Bullet multiplies it with the other body's)
+};
+
+// how MuJoCo's contacts are set: MuJoCo's defaults, or made as stiff as its time step allows (the
+// Bullet contacts are hard constraints with split-impulse position correction)
+struct MjContact {
+  const char* name = "MuJoCo defaults";
+  double solref_timeconst = 0.02;  // s
+  double solimp_dmin = 0.9, solimp_dmax = 0.95;
+  int noslip_iterations = 0;       // > 0: MuJoCo's no-slip post-pass (hard friction, no creep)
+};
+
+inline double yaw_of_quat_bt(const double* q) {  // w x y z: the body's x axis projected on the floor, Bullet frame
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  return std::atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z));
+}
+
+// the MJCF text. Friction: Bullet multiplies the two bodies' coefficients; MuJoCo takes the geom's
+// of higher priority, or the larger of two at equal priority. So the robot's geoms (priority 1)
+// carry their product with the floor's coefficient (the only fixture they may touch), the deck its
+// product with the container's; the fixtures (priority 0) carry their product with the container's,
+// and the containers 0 (the larger of the two is then the fixture's product).
+inline std::string mjcf(const hold::HoldWorld& hw, const std::vector<ContainerSpec>& ks, const MjContact& contact) {
+  const auto& cfg = hw.config();
+  const auto& p = cfg.robot;
+  const double mu_floor = cfg.floor_friction;
+  const double mu_k = ks.empty() ? 0.0 : ks.front().friction;
+  const double h = hw.container_height_m(), s = cfg.container_side_m;
+  std::ostringstream x;
+  x.precision(12);
+  x << "<mujoco model=\"cargotwin-hold\">\n"
+    << "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>\n"
+    << "  <option timestep=\"" << hw.world().dt() << "\" gravity=\"0 0 " << -sim::WorldConfig{}.gravity << "\" noslip_iterations=\""
+    << contact.noslip_iterations << "\"/>\n"
+    << "  <size nconmax=\"400\" njmax=\"2400\"/>\n"
+    << "  <default><geom solref=\"" << contact.solref_timeconst << " 1\" solimp=\"" << contact.solimp_dmin << " " << contact.solimp_dmax
+    << " 0.001\"/></default>\n"
+    << "  <worldbody>\n";
+  int n = 0;
+  for (const auto& b : hw.fixture_boxes())
+    x << "    <geom name=\"" << b.role << n++ << "\" type=\"box\" size=\"" << b.half[0] << " " << b.half[1] << " " << b.half[2] << "\" pos=\""
+      << b.pos[0] << " " << -b.pos[1] << " " << b.pos[2] << "\" friction=\"" << b.friction * mu_k << " 0 0\"/>\n";
+  const auto start = hw.world().pose(hw.robot().chassis());
+  const double hh = 0.5 * (p.chassis_top_m - p.chassis_bottom_m);
+  const double r2 = p.chassis_radius_m * p.chassis_radius_m, hc = 2 * hh, zc = p.chassis_bottom_m + hh;
+  // as Robot builds it: a solid cylinder about its centre, shifted to the body origin on the floor
+  const double ixx = p.chassis_mass_kg * (3 * r2 + hc * hc) / 12.0 + p.chassis_mass_kg * zc * zc;
+  const double izz = 0.5 * p.chassis_mass_kg * r2;
+  const double iw = 0.5 * p.wheel_mass_kg * p.wheel_radius_m * p.wheel_radius_m;
+  x << "    <body name=\"chassis\" pos=\"" << start.pos[0] << " " << -start.pos[1] << " 0\" euler=\"0 0 " << -start.yaw << "\">\n"
+    << "      <freejoint name=\"chassis\"/>\n"
+    << "      <inertial pos=\"0 0 0\" mass=\"" << p.chassis_mass_kg << "\" diaginertia=\"" << ixx << " " << ixx << " " << izz << "\"/>\n"
+    << "      <geom name=\"body\" type=\"cylinder\" size=\"" << p.chassis_radius_m << " " << hh << "\" pos=\"0 0 " << zc << "\" priority=\"1\" friction=\""
+    << p.deck_friction * mu_floor << " 0 0\"/>\n"
+    << "      <geom name=\"deck\" type=\"box\" size=\"" << p.deck_half_m << " " << p.deck_half_m << " " << 0.5 * p.deck_thickness_m << "\" pos=\"0 0 "
+    << p.chassis_top_m + 0.5 * p.deck_thickness_m << "\" priority=\"1\" friction=\"" << p.deck_friction * mu_k << " 0 0\"/>\n";
+  // the casters' housings: rigid spheres caster_lift_m above the floor at the ride height, the bump
+  // stops; the sprung balls themselves are forces (MjPeer::caster_forces), as in Bullet
+  for (double sx : {1.0, -1.0})
+    x << "      <geom name=\"caster_housing" << (sx > 0 ? "_front" : "_back") << "\" type=\"sphere\" size=\"" << p.caster_radius_m << "\" pos=\""
+      << sx * p.caster_offset_m << " 0 " << p.caster_radius_m + p.caster_lift_m << "\" priority=\"1\" friction=\"" << p.caster_friction * mu_floor
+      << " 0 0\"/>\n";
+  for (int i = 0; i < 2; ++i) {
+    const double side = i == 0 ? 1.0 : -1.0;
+    // the rotor's inertia, which Bullet adds to the wheel's about its axle, is the hinge's armature
+    // (MuJoCo wants a body's principal moments to satisfy the triangle inequality)
+    x << "      <body name=\"" << (i == 0 ? "wheel_left" : "wheel_right") << "\" pos=\"0 " << side * p.wheel_half_track_m << " " << p.wheel_radius_m
+      << "\">\n"
+      << "        <joint name=\"" << (i == 0 ? "left" : "right") << "\" type=\"hinge\" axis=\"0 1 0\" armature=\"" << p.rotor_inertia_kgm2 << "\"/>\n"
+      << "        <inertial pos=\"0 0 0\" mass=\"" << p.wheel_mass_kg << "\" diaginertia=\"" << iw << " " << iw << " " << iw << "\"/>\n"
+      << "        <geom type=\"sphere\" size=\"" << p.wheel_radius_m << "\" priority=\"1\" friction=\"" << p.wheel_friction * mu_floor << " 0 0\"/>\n"
+      << "      </body>\n";
+  }
+  x << "    </body>\n";
+  for (std::size_t k = 0; k < ks.size(); ++k) {
+    const double m = ks[k].mass_kg;
+    const double ixy = m * (s * s + h * h) / 12.0, iz = m * (s * s + s * s) / 12.0;
+    // parked outside the hold until delivered (MjPeer::park: no contacts, held still)
+    x << "    <body name=\"container" << k << "\" pos=\"" << -10.0 - 2.0 * static_cast<double>(k) << " 0 1\">\n"
+      << "      <freejoint/>\n"
+      << "      <inertial pos=\"0 0 0\" mass=\"" << m << "\" diaginertia=\"" << ixy << " " << ixy << " " << iz << "\"/>\n"
+      << "      <geom name=\"container" << k << "\" type=\"box\" size=\"" << s / 2 << " " << s / 2 << " " << h / 2 << "\" friction=\"0 0 0\"/>\n"
+      << "    </body>\n";
+  }
+  // the clamp: Bullet's is a 6-dof joint between the chassis' frame at the container's centre height
+  // above the deck and the container's centre: x a servo, y locked, z free, rotations locked. Here a
+  // weld from the chassis to the clamped container whose target (the container's centre in the
+  // chassis' frame) MjPeer moves: x along the stroke, y where it was clamped, z where the container
+  // is (free). (A massless jaw on slides welded to the container was tried: MuJoCo scales a soft
+  // constraint's force by the inertia it acts on, and the jaw's locks could not hold a container.)
+  x << "  </worldbody>\n  <equality>\n";
+  for (std::size_t k = 0; k < ks.size(); ++k)
+    x << "    <weld name=\"clamp" << k << "\" body1=\"chassis\" body2=\"container" << k << "\" active=\"false\"/>\n";
+  x << "  </equality>\n"
+    << "  <actuator>\n    <motor joint=\"left\" gear=\"1\"/>\n    <motor joint=\"right\" gear=\"1\"/>\n"
+    << "  </actuator>\n"
+    << "</mujoco>\n";
+  return x.str();
+}
+
+// The MuJoCo hold in motion: the state set from Bullet's, then stepped with the commands.
+class MjPeer {
+ public:
+  // m: compiled from mjcf() with the same hold and containers (this object changes its run-time
+  // fields: equality switches, the stroke's gain, the parked containers' contact bits)
+  MjPeer(mjModel* m, const hold::HoldWorld& hw, const std::vector<ContainerSpec>& ks) : m_(m), p_(hw.config().robot), ks_(ks) {
+    d_ = mj_makeData(m_);
+    auto id = [&](mjtObj t, const std::string& n) {
+      const int i = mj_name2id(m_, t, n.c_str());
+      if (i < 0) throw std::runtime_error("twin_bench: the MJCF model has no " + n);
+      return i;
+    };
+    chassis_ = id(mjOBJ_BODY, "chassis");
+    wheel_body_[0] = id(mjOBJ_BODY, "wheel_left");
+    wheel_body_[1] = id(mjOBJ_BODY, "wheel_right");
+    free_q_ = m_->jnt_qposadr[id(mjOBJ_JOINT, "chassis")];
+    free_v_ = m_->jnt_dofadr[id(mjOBJ_JOINT, "chassis")];
+    for (int i = 0; i < 2; ++i) {
+      const int j = id(mjOBJ_JOINT, i == 0 ? "left" : "right");
+      wheel_q_[i] = m_->jnt_qposadr[j];
+      wheel_v_[i] = m_->jnt_dofadr[j];
+    }
+    for (std::size_t k = 0; k < ks_.size(); ++k) {
+      const int b = id(mjOBJ_BODY, "container" + std::to_string(k));
+      k_body_.push_back(b);
+      k_q_.push_back(m_->jnt_qposadr[m_->body_jntadr[b]]);
+      k_v_.push_back(m_->jnt_dofadr[m_->body_jntadr[b]]);
+      k_geom_.push_back(id(mjOBJ_GEOM, "container" + std::to_string(k)));
+      k_weld_.push_back(id(mjOBJ_EQUALITY, "clamp" + std::to_string(k)));
+      park_q_.push_back({d_->qpos[k_q_.back()], d_->qpos[k_q_.back() + 1], d_->qpos[k_q_.back() + 2]});
+    }
+    reach_ = hw.layout().cell_m;
+    reset();
+  }
+  ~MjPeer() { mj_deleteData(d_); }
+  MjPeer(const MjPeer&) = delete;
+  MjPeer& operator=(const MjPeer&) = delete;
+
+  // the model's initial state: the robot at HOME at rest, every container parked, the clamp open
+  void reset() {
+    mj_resetData(m_, d_);
+    drive_ = robot::DriveLaw{};
+    for (std::size_t k = 0; k < ks_.size(); ++k) park(static_cast<int>(k));
+    unclamp();
+    gripper_ = sim::GripperState::empty;
+    stroke_v_ = 0;
+    held_ = false;
+    steps_ = 0;
+    unstable_ = false;
+  }
+
+  // the robot's state from Bullet's: chassis pose and velocity, the wheels' angles and speeds
+  // relative to the chassis, the drive law's integrators and brake
+  void set_robot(const BodyState& c, const double wheel_angle[2], const double wheel_rate[2], const robot::DriveLaw& drive) {
+    set_free(free_q_, free_v_, c);
+    for (int i = 0; i < 2; ++i) {
+      d_->qpos[wheel_q_[i]] = wheel_angle[i];
+      d_->qvel[wheel_v_[i]] = wheel_rate[i];
+    }
+    drive_ = drive;
+  }
+  void set_time(std::size_t steps) { steps_ = steps; }
+
+  // a container in the hold at this state (delivered, or present when a leg starts)
+  void place(int k, const BodyState& s) {
+    set_free(k_q_[static_cast<std::size_t>(k)], k_v_[static_cast<std::size_t>(k)], s);
+    m_->geom_contype[k_geom_[static_cast<std::size_t>(k)]] = 1;
+    m_->geom_conaffinity[k_geom_[static_cast<std::size_t>(k)]] = 1;
+    parked_.resize(ks_.size(), true);
+    parked_[static_cast<std::size_t>(k)] = false;
+  }
+  // out of the hold (not yet delivered, or removed at the IOPort): no contacts, held still outside
+  void park(int k) {
+    const auto u = static_cast<std::size_t>(k);
+    BodyState s;
+    for (int a = 0; a < 3; ++a) s.pos[a] = park_q_[u][static_cast<std::size_t>(a)];
+    set_free(k_q_[u], k_v_[u], s);
+    m_->geom_contype[k_geom_[u]] = 0;
+    m_->geom_conaffinity[k_geom_[u]] = 0;
+    parked_.resize(ks_.size(), true);
+    parked_[u] = true;
+  }
+  // a leg that starts with container k on board: clamped and holding where it is
+  void clamp_holding(int k) {
+    clamp(k);
+    gripper_ = sim::GripperState::holding;
+  }
+
+  // one physics step: casters, drives, clamp, then MuJoCo's step (mj_step1/mj_step2, so that the
+  // forces are computed from the state the step starts from, as Bullet's are)
+  void step(const sim::Commands& cmd) {
+    for (std::size_t k = 0; k < parked_.size(); ++k)
+      if (parked_[k]) park(static_cast<int>(k));
+    if (clamped_ >= 0) weld_target(relative(clamped_)[2]);  // z free: the target follows the container
+    mj_step1(m_, d_);
+    for (int i = 0; i < 2; ++i) wheel_z_[i] = d_->xpos[3 * wheel_body_[i] + 2];
+    mju_zero(d_->qfrc_applied, m_->nv);
+    caster_forces();
+    const double dt = m_->opt.timestep;
+    for (int i = 0; i < 2; ++i) d_->ctrl[i] = drive_.torque(p_, i, d_->qvel[wheel_v_[i]], cmd, dt);
+    gripper(cmd);
+    mj_step2(m_, d_);
+    // MuJoCo resets the data when an acceleration blows up (and counts it): that run is void
+    if (d_->warning[mjWARN_BADQACC].number > 0) unstable_ = true;
+    ++steps_;
+  }
+
+  PoseSample pose() const {
+    const double* q = d_->qpos + free_q_;
+    return {q[0], -q[1], -yaw_of_quat_bt(q + 3)};
+  }
+  // container k's centre in the hold frame, and whether it is in the hold
+  std::array<double, 3> container_pos(int k) const {
+    const double* q = d_->qpos + k_q_[static_cast<std::size_t>(k)];
+    return {q[0], -q[1], q[2]};
+  }
+  bool container_parked(int k) const { return parked_[static_cast<std::size_t>(k)]; }
+  // the run since reset() stayed finite and stable
+  bool finite() const { return !unstable_ && std::isfinite(d_->qpos[free_q_]) && std::isfinite(d_->qpos[free_q_ + 1]); }
+  double wheel_rate(int i) const { return d_->qvel[wheel_v_[i]]; }
+  // the wheel centres' height above the floor at the start of the last step
+  double wheel_height(int i) const { return wheel_z_[i]; }
+  sim::GripperState gripper_state() const { return gripper_; }
+  const mjModel* model() const { return m_; }
+  const mjData* data() const { return d_; }
+  int clamped() const { return clamped_; }
+
+ private:
+  void set_free(int qa, int va, const BodyState& s) {
+    for (int a = 0; a < 3; ++a) d_->qpos[qa + a] = s.pos[a];
+    for (int a = 0; a < 4; ++a) d_->qpos[qa + 3 + a] = s.quat[a];
+    for (int a = 0; a < 3; ++a) d_->qvel[va + a] = s.lin[a];
+    // a free joint's angular velocity is in the body's own axes
+    double r[9];
+    mju_quat2Mat(r, s.quat);
+    for (int a = 0; a < 3; ++a) d_->qvel[va + 3 + a] = r[a] * s.ang[0] + r[3 + a] * s.ang[1] + r[6 + a] * s.ang[2];
+  }
+  // container k's centre in the chassis' frame, from the positions (no kinematics needed)
+  std::array<double, 3> relative(int k) const {
+    const double* c = d_->qpos + free_q_;
+    const double* q = d_->qpos + k_q_[static_cast<std::size_t>(k)];
+    double r[9];
+    mju_quat2Mat(r, c + 3);
+    std::array<double, 3> out{};
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) out[static_cast<std::size_t>(a)] += r[3 * b + a] * (q[b] - c[b]);
+    return out;
+  }
+  // the clamp's weld target: the container's centre in the chassis' frame at (stroke x, clamped y, z)
+  void weld_target(double z) {
+    mjtNum* e = m_->eq_data + mjNEQDATA * k_weld_[static_cast<std::size_t>(clamped_)];
+    e[3] = stroke_x_;
+    e[4] = clamp_y_;
+    e[5] = z;
+  }
+  const double* chassis_rot() const { return d_->xmat + 9 * chassis_; }
+
+  // Robot::caster_forces on this model: each caster's ball stays on the floor (z = 0); its spring,
+  // preloaded, and its damper (ramped in over the preload's squeeze) push the chassis up at the
+  // caster, and the ball's rolling resistance (Coulomb, ramped below caster_roll_ramp_m_s) opposes
+  // the contact's horizontal velocity
+  void caster_forces() {
+    const double* c0 = d_->xpos + 3 * chassis_;
+    const double* r = chassis_rot();
+    const double* v0 = d_->qvel + free_v_;
+    double w[3];  // world-frame angular velocity
+    for (int a = 0; a < 3; ++a) w[a] = r[3 * a] * v0[3] + r[3 * a + 1] * v0[4] + r[3 * a + 2] * v0[5];
+    for (int i = 0; i < 2; ++i) {
+      const double lx = i == 0 ? p_.caster_offset_m : -p_.caster_offset_m;
+      const double loc[3] = {lx, 0, p_.caster_radius_m};
+      double c[3], arm[3];
+      for (int a = 0; a < 3; ++a) {
+        arm[a] = r[3 * a] * loc[0] + r[3 * a + 1] * loc[1] + r[3 * a + 2] * loc[2];
+        c[a] = c0[a] + arm[a];
+      }
+      const double v[3] = {v0[0] + w[1] * arm[2] - w[2] * arm[1], v0[1] + w[2] * arm[0] - w[0] * arm[2], v0[2] + w[0] * arm[1] - w[1] * arm[0]};
+      const double squeeze = p_.caster_preload_n / p_.caster_spring_n_per_m + p_.caster_radius_m - c[2];
+      const double ramp = std::min(1.0, squeeze * p_.caster_spring_n_per_m / p_.caster_preload_n);
+      double n = 0;
+      if (squeeze > 0) n = std::max(0.0, p_.caster_spring_n_per_m * squeeze - p_.caster_damping_n_s_per_m * ramp * v[2]);
+      if (n <= 0) continue;
+      const double vh = std::hypot(v[0], v[1]);
+      const double f = p_.caster_friction * n / std::max(vh, p_.caster_roll_ramp_m_s);
+      const double force[3] = {-f * v[0], -f * v[1], n}, torque[3] = {0, 0, 0};
+      // at the contact point below the caster, on the floor plane of the chassis' frame (x, 0, 0)
+      double at[3];
+      for (int a = 0; a < 3; ++a) at[a] = c0[a] + r[3 * a] * lx;
+      mj_applyFT(m_, d_, force, torque, at, chassis_, d_->qfrc_applied);
+    }
+  }
+
+  // container k in the clamp, where it is: the weld's target is its present place in the chassis'
+  // frame, turned by the yaw between them (Bullet's clamp frames keep the relative yaw and lock
+  // out any tilt relative to the chassis)
+  void clamp(int k) {
+    const auto u = static_cast<std::size_t>(k);
+    const auto rel = relative(k);
+    const double dyaw = yaw_of_quat_bt(d_->qpos + k_q_[u] + 3) - yaw_of_quat_bt(d_->qpos + free_q_ + 3);
+    mjtNum* e = m_->eq_data + mjNEQDATA * k_weld_[u];
+    for (int a = 0; a < 3; ++a) e[a] = 0;  // the anchor: the container's centre
+    e[6] = std::cos(dyaw / 2);
+    e[7] = 0;
+    e[8] = 0;
+    e[9] = std::sin(dyaw / 2);
+    e[10] = 1;  // torquescale
+    m_->eq_active[k_weld_[u]] = 1;
+    clamped_ = k;
+    stroke_x_ = rel[0];
+    clamp_y_ = rel[1];
+    weld_target(rel[2]);
+  }
+  void unclamp() {
+    if (clamped_ >= 0) m_->eq_active[k_weld_[static_cast<std::size_t>(clamped_)]] = 0;
+    clamped_ = -1;
+  }
+
+  // HoldWorld::gripper_step on this model
+  void gripper(const sim::Commands& cmd) {
+    const double t = static_cast<double>(steps_) * m_->opt.timestep;
+    const double dt = m_->opt.timestep;
+    if (cmd.gripper == sim::GripperCommand::take && clamped_ < 0) {
+      const PoseSample rp = pose();
+      int found = -1;
+      for (std::size_t k = 0; k < ks_.size(); ++k) {
+        if (parked_[k]) continue;
+        const double* kp = d_->qpos + k_q_[k];
+        const double ddx = kp[0] - rp.x, ddy = -kp[1] - rp.y;
+        const double fwd = ddx * std::cos(rp.yaw) + ddy * std::sin(rp.yaw);
+        const double lat = -ddx * std::sin(rp.yaw) + ddy * std::cos(rp.yaw);
+        if (std::abs(fwd - reach_) < 0.15 && std::abs(lat) < 0.12 && kp[2] > 0.0 && kp[2] < 1.0) found = static_cast<int>(k);
+      }
+      if (found < 0) {
+        gripper_ = sim::GripperState::failed;
+        return;
+      }
+      clamp(found);
+      gripper_ = sim::GripperState::taking;
+      t0_ = t;
+    } else if (cmd.gripper == sim::GripperCommand::release && clamped_ >= 0 && gripper_ == sim::GripperState::holding) {
+      gripper_ = sim::GripperState::releasing;
+      t0_ = t;
+    } else if (cmd.gripper == sim::GripperCommand::release && clamped_ < 0) {
+      gripper_ = sim::GripperState::failed;
+    }
+    if (clamped_ < 0) return;
+    const double x = relative(clamped_)[0];
+    const double limit_s = 2.0 * reach_ / p_.gripper_speed_m_s + 3.0;
+    const bool stroke = gripper_ == sim::GripperState::taking || gripper_ == sim::GripperState::releasing;
+    if (stroke) {
+      // HoldWorld's stroke profile (its constants: 1 m/s^2, 3 /s near the end, 10 mm/s at least)
+      constexpr double stroke_accel = 1.0, approach = 3.0, v_min = 0.01;
+      const double end = gripper_ == sim::GripperState::taking ? 0.0 : reach_;
+      if (cmd.gripper_hold && !held_) held_since_ = t;
+      if (!cmd.gripper_hold && held_) t0_ += t - held_since_;
+      held_ = cmd.gripper_hold;
+      const double want = held_ ? 0.0 : std::min(p_.gripper_speed_m_s, approach * std::abs(end - x) + v_min);
+      stroke_v_ += std::clamp(want - stroke_v_, -stroke_accel * dt, stroke_accel * dt);
+      // Bullet's servo drives the axis at that speed towards its end, slowed in the last step so as
+      // not to pass it (btGeneric6DofSpring2Constraint: motor ERP 0.9). Here the weld's x target
+      // moves at that speed and the constraint solver pulls the container along (an explicit
+      // velocity servo would be unstable at the gain of Bullet's hard motor). No force limit:
+      // Bullet's 450 N is not reached by the default day's strokes (150 kg at most, at 1 m/s^2),
+      // but a jammed stroke would differ.
+      const double v = std::min(std::max(stroke_v_, 0.0), std::abs(end - stroke_x_) * 0.9 / dt);
+      stroke_x_ += (end > stroke_x_ ? v : -v) * dt;
+    } else {
+      held_ = false;
+      stroke_v_ = 0;
+    }
+    if (held_) return;
+    if (gripper_ == sim::GripperState::taking) {
+      if (std::abs(x) < 0.008) {
+        gripper_ = sim::GripperState::holding;  // the axis held where it is
+        stroke_x_ = x;
+      } else if (t - t0_ > limit_s) {
+        unclamp();
+        gripper_ = sim::GripperState::failed;
+      }
+    } else if (gripper_ == sim::GripperState::releasing) {
+      if (x > reach_ - 0.008) {
+        unclamp();
+        gripper_ = sim::GripperState::empty;
+      } else if (t - t0_ > limit_s) {
+        gripper_ = sim::GripperState::taking;
+        t0_ = t;
+      }
+    }
+  }
+
+  mjModel* m_;
+  mjData* d_ = nullptr;
+  robot::RobotParams p_;
+  std::vector<ContainerSpec> ks_;
+  int chassis_ = -1, wheel_body_[2] = {-1, -1}, free_q_ = 0, free_v_ = 0, wheel_q_[2] = {0, 0}, wheel_v_[2] = {0, 0};
+  std::vector<int> k_body_, k_q_, k_v_, k_geom_, k_weld_;
+  std::vector<std::array<double, 3>> park_q_;
+  std::vector<bool> parked_;
+  double reach_ = 0;
+  robot::DriveLaw drive_;
+  int clamped_ = -1;
+  sim::GripperState gripper_ = sim::GripperState::empty;
+  double stroke_v_ = 0, stroke_x_ = 0, clamp_y_ = 0, t0_ = 0, held_since_ = 0;
+  bool held_ = false;
+  std::size_t steps_ = 0;
+  double wheel_z_[2] = {0, 0};
+  bool unstable_ = false;
+};
+
+}  // namespace cargotwin::bench
