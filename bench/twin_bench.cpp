@@ -35,6 +35,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -368,7 +369,7 @@ bool load(Model& out, const hold::HoldWorld& hw, const Recording& rec, const MjC
 
 // the leg table for one contact setting, and its summary
 struct LegTable {
-  std::vector<Fig> diff, b_slip, m_slip;
+  std::vector<Fig> diff, b_slip, m_slip, turns;  // turns: the two engines' no-slip poses apart (their wheels turned differently)
   std::vector<LegResult> res;
   double m_sink_mm = 0, b_sink_mm = 0;
   bool ok = true;
@@ -384,6 +385,7 @@ LegTable run_legs(MjPeer& peer, const Recording& rec, const robot::RobotParams& 
     t.diff.push_back(gap(leg.b_end, r.end));
     t.b_slip.push_back(gap(leg.b_end, leg.b_noslip.p));
     t.m_slip.push_back(gap(r.end, r.noslip.p));
+    t.turns.push_back(gap(leg.b_noslip.p, r.noslip.p));
     bz += leg.b_wheel_z;
     mz += r.wheel_z;
     n += 2.0 * static_cast<double>(leg.end - leg.start);
@@ -476,6 +478,9 @@ int main(int argc, char** argv) {
 
 #ifdef CARGOTWIN_HAVE_MUJOCO
   // 4. the peer: the same hold, the same commands, Bullet (the bare replay) and MuJoCo
+  // (MuJoCo's warnings, such as the reset of a run that blew up, go to stderr, not into the tables;
+  // a run that blew up is marked "diverged")
+  mju_user_warning = [](const char* msg) { std::fprintf(stderr, "MuJoCo: %s\n", msg); };
   const hold::HoldWorld model_src(world_config(sc));
   const auto& rp = model_src.config().robot;
   const MjContact contact;  // MuJoCo's own contact defaults
@@ -483,17 +488,22 @@ int main(int argc, char** argv) {
   if (!load(model, model_src, rec, contact, mjcf_out.empty() ? "twin_bench_hold.xml" : mjcf_out)) return 1;
   MjPeer peer(model.m, model_src, rec.specs);
 
-  std::vector<double> bt_sps, mj_sps, sp_ratio;
+  std::vector<double> bt_sps, mj_sps, sp_ratio, cpu_ratio;
   std::vector<PoseSample> mj_poses;
   bool day_ok = true;
   for (int i = 0; i < repeats; ++i) {
+    // wall time, and the process' CPU time beside it (what other programs on the machine change less)
     const auto t0 = Clock::now();
+    const std::clock_t c0 = std::clock();
     (void)replay(sc, rec);
+    const std::clock_t c1 = std::clock();
     bt_sps.push_back(steps / seconds(Clock::now() - t0));
     const auto t1 = Clock::now();
     mj_poses = mujoco_day(peer, rec, per_s, day_ok);
+    const std::clock_t c2 = std::clock();
     mj_sps.push_back(steps / seconds(Clock::now() - t1));
     sp_ratio.push_back(bt_sps.back() / mj_sps.back());
+    cpu_ratio.push_back(static_cast<double>(c2 - c1) / static_cast<double>(std::max<std::clock_t>(c1 - c0, 1)));
   }
   std::vector<std::pair<bool, std::array<double, 3>>> mj_final;  // the containers after the day in MuJoCo: parked, centre
   for (std::size_t k = 0; k < rec.specs.size(); ++k) mj_final.push_back({peer.container_parked(static_cast<int>(k)), peer.container_pos(static_cast<int>(k))});
@@ -502,6 +512,7 @@ int main(int argc, char** argv) {
   row("Bullet 3.24 (HoldWorld, bare replay of the day), physics steps/s", bt_sps, "steps/s", "%.0f");
   row(std::string("MuJoCo ") + mj_versionString() + " (the same hold in MJCF, the same day), physics steps/s", mj_sps, "steps/s", "%.0f");
   row("Bullet steps/s / MuJoCo steps/s", sp_ratio, "", "%.2f");
+  row("the same, from CPU time (MuJoCo's CPU time / Bullet's)", cpu_ratio, "", "%.2f");
 
   // the whole day, open loop from HOME
   const std::size_t n = std::min(rec.poses.size(), mj_poses.size());
@@ -549,6 +560,13 @@ int main(int argc, char** argv) {
         bs.median, bsd.median, bs.max, bsd.max, ms.median, msd.median, ms.max, msd.max);
     put("Wheel sinkage (the wheel radius less the wheel centre's mean height over the legs): Bullet %.3f mm, MuJoCo %.3f mm.\n\n", legs.b_sink_mm,
         legs.m_sink_mm);
+    const Stats tc = stats(cm_of(legs.turns)), td = stats(deg_of(legs.turns));
+    put("Where the difference comes from: Bullet - MuJoCo = (Bullet - its no-slip pose) - (MuJoCo - its no-slip pose) + (the two no-slip poses "
+        "apart). The no-slip poses, which differ only by how far the wheels turned under the same commands, are apart by median %.2f cm / "
+        "%.2f deg, worst %.2f cm / %.2f deg, against %.2f cm / %.2f deg between the engines' end poses; the tyres slip on the floor more in "
+        "%s (median %.2f cm against %.2f cm), and %s is the closer to the no-slip model.\n\n",
+        tc.median, td.median, tc.max, td.max, sc_.median, sd.median, bs.median >= ms.median ? "Bullet" : "MuJoCo", std::max(bs.median, ms.median),
+        std::min(bs.median, ms.median), bs.median >= ms.median ? "MuJoCo" : "Bullet");
   }
   // where the containers ended (the day replayed in MuJoCo above, last repeat)
   md << "Containers after the day (hold frame):\n\n| container | mass (kg) | Bullet x, y, z (m) | MuJoCo x, y, z (m) | apart (cm) |\n|---|---|---|---|---|\n";
@@ -635,17 +653,30 @@ int main(int argc, char** argv) {
     page << buf;
     page << md.str();
     page << "| leg | start (s) | steps | request | payload (kg) | Bullet: moved (cm, deg) | Bullet - MuJoCo (cm) | (deg) | Bullet vs no-slip (cm, deg) | "
-            "MuJoCo vs no-slip (cm, deg) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+            "MuJoCo vs no-slip (cm, deg) | no-slip poses apart (cm, deg) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (std::size_t i = 0; i < nl; ++i) {
       const Leg& L = rec.legs[i];
       const Fig moved = gap(L.b_start, L.b_end);
-      std::snprintf(buf, sizeof buf, "| %zu | %.2f | %zu | %s%s | %.0f | %.1f, %.1f | %.2f | %.2f | %.2f, %.2f | %.2f, %.2f |\n", i + 1,
+      std::snprintf(buf, sizeof buf, "| %zu | %.2f | %zu | %s%s | %.0f | %.1f, %.1f | %.2f | %.2f | %.2f, %.2f | %.2f, %.2f | %.2f, %.2f |\n", i + 1,
                     static_cast<double>(L.start) / sc.config.physics_hz, L.end - L.start, L.what.c_str(), L.done ? "" : " (failed)", L.payload_kg,
                     moved.cm, moved.deg, legs.diff[i].cm, legs.diff[i].deg, legs.b_slip[i].cm, legs.b_slip[i].deg, legs.m_slip[i].cm,
-                    legs.m_slip[i].deg);
+                    legs.m_slip[i].deg, legs.turns[i].cm, legs.turns[i].deg);
       page << buf;
     }
     if (rec.legs_in_stroke) page << "\n" << rec.legs_in_stroke << " legs started during a gripper stroke (replayed with the clamp open).\n";
+    page << "\nWhat still differs between the two models (bench/mujoco_peer.hpp says why each is as it is):\n\n"
+         << "- Contacts: Bullet's are hard (sequential impulses, 20 iterations, split-impulse position correction); MuJoCo's are soft "
+            "(a reference acceleration with solref and solimp, its Newton solver): the wheels sink into the floor (the sinkage above) and "
+            "a loaded tyre creeps. The contact table's second row measures MuJoCo with its contacts as stiff as it allows.\n"
+         << "- Friction: Bullet multiplies the two bodies' coefficients; the MJCF reproduces the products through geom priorities, exactly "
+            "for the pairs that touch in the day (tyres, casters' housings and floor; containers on beds, deck and floor).\n"
+         << "- The wheels: Bullet's wheel bodies have no gyroscopic term (robot/ddr.cpp); MuJoCo keeps the wheel body's own (its "
+            "rotor inertia is the hinge's armature, without one).\n"
+         << "- The clamp: a weld from the chassis to the container whose target moves along the stroke and follows the container in z; "
+            "the weld's damping acts on z as well, and the stroke has no force limit (Bullet's servo has 450 N, which the day's strokes do "
+            "not reach). The stroke's speed profile is HoldWorld::gripper_step's, copied: a change there must be made here too.\n"
+         << "- The casters: the same force law in both (Robot::caster_forces, applied before each step from the step's starting state).\n"
+         << "- Bullet lets a container set down in its bay sleep; MuJoCo 2.2.2 steps it (part of MuJoCo's time in the steps/s ratio).\n";
     std::ofstream(peer_md) << page.str();
   }
 #else
