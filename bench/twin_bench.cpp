@@ -682,6 +682,7 @@ int main(int argc, char** argv) {
 #else
   (void)poses_csv;
   (void)peer_md;
+  (void)per_s;
   std::printf("\nMuJoCo: not built (libmujoco-dev was not found when configuring; scripts/setup.sh installs it).\n");
 #endif
   return status;
