@@ -584,7 +584,7 @@ int main(int argc, char** argv) {
 
   // the same legs with MuJoCo's contacts set otherwise: how much of the difference is theirs
   std::vector<std::string> other_lines;
-  for (const MjContact& alt : alternative_contacts(model.m->opt.timestep)) {
+  for (const MjContact& alt : check ? std::vector<MjContact>{} : alternative_contacts(model.m->opt.timestep)) {  // (not in the check: its bound is on the first)
     Model am;
     if (!load(am, model_src, rec, alt, model.path + "." + std::to_string(other_lines.size() + 1) + ".xml")) return 1;
     MjPeer ap(am.m, model_src, rec.specs);
