@@ -73,18 +73,6 @@ const char* sonar_placeholder(SonarEvent e) {
 
 Term must_parse(const char* text) { return std::get<Term>(parse_term(text)); }
 
-std::string join(const std::vector<std::string>& v) {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
-  return s;
-}
-
-std::string describe(const json& v) {
-  std::string s = v.dump();
-  if (s.size() > 60) s = s.substr(0, 57) + "...";
-  return v.is_string() ? s : std::string(v.type_name()) + " " + s;
-}
-
 bool lower_atom(const std::string& s) {
   if (s.empty() || !(s[0] >= 'a' && s[0] <= 'z')) return false;
   return std::all_of(s.begin(), s.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; });
@@ -95,23 +83,10 @@ void variables_of(const Term& t, std::vector<std::string>& out) {
   for (const auto& a : t.args) variables_of(a, out);
 }
 
-struct Checker {
-  std::string file;
-  [[noreturn]] void fail(const std::string& ptr, const std::string& what) const { throw ProfileError(file, ptr, what); }
+// the input layer's checks (sim::InputChecker) and the profile's own: QAK names, endpoints, templates
+struct Checker : sim::InputChecker {
+  using InputChecker::InputChecker;
 
-  void keys(const json& obj, const std::vector<std::string>& allowed, const std::string& ptr) const {
-    for (auto it = obj.begin(); it != obj.end(); ++it)
-      if (std::find(allowed.begin(), allowed.end(), it.key()) == allowed.end())
-        fail(ptr + "/" + it.key(), "unknown key \"" + it.key() + "\"; allowed here: " + join(allowed));
-  }
-  const json& object(const json& v, const std::string& ptr, const std::string& what) const {
-    if (!v.is_object()) fail(ptr, "must be " + what + ", got " + describe(v));
-    return v;
-  }
-  std::string string(const json& v, const std::string& ptr) const {
-    if (!v.is_string() || v.get<std::string>().empty()) fail(ptr, "must be a non-empty string, got " + describe(v));
-    return v.get<std::string>();
-  }
   // a message or actor name on the wire: a lower-case atom
   std::string name(const json& v, const std::string& ptr) const {
     const std::string s = string(v, ptr);
@@ -133,7 +108,7 @@ struct Checker {
     Term t = std::get<Term>(parsed);
     std::vector<std::string> vars;
     variables_of(t, vars);
-    const std::string allowed = placeholders.empty() ? std::string("none (write constants as lower-case atoms)") : join(placeholders);
+    const std::string allowed = placeholders.empty() ? std::string("none (write constants as lower-case atoms)") : sim::join(placeholders);
     for (const auto& x : vars)
       if (std::find(placeholders.begin(), placeholders.end(), x) == placeholders.end())
         fail(ptr, "\"" + s + "\" has the variable " + x + ", which is no placeholder of this message; placeholders allowed here: " + allowed +
@@ -153,27 +128,6 @@ struct Checker {
   }
 };
 
-// a JSON text with every repeated key in one object refused (nlohmann keeps the last silently)
-json parse_strict(const std::string& text, const std::string& file) {
-  std::vector<std::set<std::string>> seen;
-  std::string dup;
-  auto cb = [&](int, json::parse_event_t ev, json& parsed) {
-    if (ev == json::parse_event_t::object_start) seen.emplace_back();
-    else if (ev == json::parse_event_t::object_end && !seen.empty()) seen.pop_back();
-    else if (ev == json::parse_event_t::key && !seen.empty() && dup.empty())
-      if (!seen.back().insert(parsed.get<std::string>()).second) dup = parsed.get<std::string>();
-    return true;
-  };
-  json j;
-  try {
-    j = json::parse(text, cb);
-  } catch (const json::parse_error& e) {
-    throw ProfileError(file, "", std::string("not JSON: ") + e.what());
-  }
-  if (!dup.empty()) throw ProfileError(file, "", "the key \"" + dup + "\" is repeated in one object; allowed: each key once");
-  return j;
-}
-
 }  // namespace
 
 Profile default_profile() {
@@ -192,20 +146,22 @@ Profile default_profile() {
 }
 
 Profile parse_profile(const json& j, const std::string& file) {
-  const Checker c{file};
+  const Checker c(file);
   Profile p = default_profile();
   c.object(j, "", "a profile object (docs/PROFILES.md)");
   c.keys(j, {"$schema", "name", "description", "cargoservice", "load", "slots", "refusal_reasons", "sonar_events", "led", "contexts", "mqtt"}, "");
   if (j.contains("name")) p.name = c.string(j["name"], "/name");
   if (j.contains("description")) c.string(j["description"], "/description");
   if (j.contains("cargoservice")) {
-    const auto& cs = c.object(j["cargoservice"], "/cargoservice", "an object {\"context\", \"actor\"}");
+    const json& cs = j["cargoservice"];
+    c.object(cs, "/cargoservice", "an object {\"context\", \"actor\"}");
     c.keys(cs, {"context", "actor"}, "/cargoservice");
     if (cs.contains("context")) p.cargoservice = c.endpoint(cs["context"], "/cargoservice/context");
     if (cs.contains("actor")) p.actor = c.name(cs["actor"], "/cargoservice/actor");
   }
   if (j.contains("load")) {
-    const auto& l = c.object(j["load"], "/load", "an object {\"request\", \"accepted\", \"refused\"}");
+    const json& l = j["load"];
+    c.object(l, "/load", "an object {\"request\", \"accepted\", \"refused\"}");
     c.keys(l, {"request", "accepted", "refused"}, "/load");
     if (l.contains("request")) p.load_request = c.form(l["request"], "/load/request", p.load_request, {"PID"}, true);
     if (l.contains("accepted")) p.accepted = c.form(l["accepted"], "/load/accepted", p.accepted, {"SLOT"}, false);
@@ -214,19 +170,21 @@ Profile parse_profile(const json& j, const std::string& file) {
       c.fail("/load/refused/name", "\"" + p.refused.name + "\" is also the accepting reply's name; allowed: a name of its own (the twin tells the answers apart by name)");
   }
   if (j.contains("slots")) {
-    const auto& s = c.object(j["slots"], "/slots", "an object {CANONICAL: \"the team's spelling\"}, e.g. {\"SLOT1\": \"slot1\"}");
+    const json& s = j["slots"];
+    c.object(s, "/slots", "an object {CANONICAL: \"the team's spelling\"}, e.g. {\"SLOT1\": \"slot1\"}");
     std::set<std::string> spellings;
     for (auto it = s.begin(); it != s.end(); ++it) {
-      const std::string ptr = "/slots/" + it.key();
+      const std::string ptr = "/slots/" + sim::pointer_token(it.key());
       const std::string w = c.string(it.value(), ptr);
       if (!spellings.insert(w).second) c.fail(ptr, "\"" + w + "\" spells another slot too; allowed: one spelling per slot");
       p.slots.emplace_back(it.key(), w);
     }
   }
   if (j.contains("refusal_reasons")) {
-    const auto& r = c.object(j["refusal_reasons"], "/refusal_reasons", "an object {\"the team's reason\": CANONICAL}, e.g. {\"tooheavy\": \"overweight\"}");
+    const json& r = j["refusal_reasons"];
+    c.object(r, "/refusal_reasons", "an object {\"the team's reason\": CANONICAL}, e.g. {\"tooheavy\": \"overweight\"}");
     for (auto it = r.begin(); it != r.end(); ++it) {
-      const std::string ptr = "/refusal_reasons/" + it.key();
+      const std::string ptr = "/refusal_reasons/" + sim::pointer_token(it.key());
       const std::string v = c.string(it.value(), ptr);
       auto rr = refusal_reason_from(v);
       if (!rr) c.fail(ptr, "\"" + v + "\" is no refusal reason of the scenario format; allowed: unknown_product, overweight, hold_full, productservice_unavailable");
@@ -234,7 +192,8 @@ Profile parse_profile(const json& j, const std::string& file) {
     }
   }
   if (j.contains("sonar_events")) {
-    const auto& s = c.object(j["sonar_events"], "/sonar_events", "an object with container_trigger, container_absence, sonar_error, problem_solved");
+    const json& s = j["sonar_events"];
+    c.object(s, "/sonar_events", "an object with container_trigger, container_absence, sonar_error, problem_solved");
     c.keys(s, {"container_trigger", "container_absence", "sonar_error", "problem_solved"}, "/sonar_events");
     for (auto e : k_sonar) {
       const std::string key(to_string(e));
@@ -242,7 +201,8 @@ Profile parse_profile(const json& j, const std::string& file) {
     }
   }
   if (j.contains("led")) {
-    const auto& l = c.object(j["led"], "/led", "an object {\"actor\", \"on\", \"off\", \"blink\"}");
+    const json& l = j["led"];
+    c.object(l, "/led", "an object {\"actor\", \"on\", \"off\", \"blink\"}");
     c.keys(l, {"actor", "on", "off", "blink"}, "/led");
     if (l.contains("actor")) p.led_actor = c.name(l["actor"], "/led/actor");
     for (auto cmd : k_leds) {
@@ -257,11 +217,12 @@ Profile parse_profile(const json& j, const std::string& file) {
   }
   if (j.contains("contexts")) {
     const auto& cs = j["contexts"];
-    if (!cs.is_array()) c.fail("/contexts", "must be an array of \"host:port\" strings, got " + describe(cs));
+    if (!cs.is_array()) c.fail("/contexts", "must be an array of \"host:port\" strings, got " + sim::describe_json(cs));
     for (std::size_t i = 0; i < cs.size(); ++i) p.contexts.push_back(c.endpoint(cs[i], "/contexts/" + std::to_string(i)));
   }
   if (j.contains("mqtt")) {
-    const auto& m = c.object(j["mqtt"], "/mqtt", "an object {\"broker\": \"host:port\", \"topic\"}");
+    const json& m = j["mqtt"];
+    c.object(m, "/mqtt", "an object {\"broker\": \"host:port\", \"topic\"}");
     c.keys(m, {"broker", "topic"}, "/mqtt");
     if (m.contains("broker")) p.mqtt_broker = c.endpoint(m["broker"], "/mqtt/broker");
     if (m.contains("topic")) {
@@ -274,7 +235,7 @@ Profile parse_profile(const json& j, const std::string& file) {
   return p;
 }
 
-Profile parse_profile_text(const std::string& text, const std::string& file) { return parse_profile(parse_strict(text, file), file); }
+Profile parse_profile_text(const std::string& text, const std::string& file) { return parse_profile(sim::parse_json_text(text, file), file); }
 
 Profile load_profile_file(const std::string& path) {
   struct stat st {};

@@ -8,8 +8,8 @@
 // inputs : a JSON document (scenarios/profiles/default.json is the default profile, every key
 //          optional: a missing one keeps the default's value).
 // outputs: a Profile; functions that turn canonical messages into the profile's and back.
-// errors : parse_profile / load_profile_file throw ProfileError naming the file, the JSON pointer,
-//          what is wrong and what is allowed (the form of the scenario parser's messages).
+// errors : parse_profile / load_profile_file throw ProfileError (sim::InputError, the input layer's)
+//          naming the file, the JSON pointer, what is wrong and what is allowed.
 // templates: a payload template is a wire term (wire/qak.hpp) in which an upper-case variable named
 //          as a placeholder (PID, SLOT, REASON, D, CAUSE) stands for the value; any other variable
 //          is refused (an upper-case word in a template is a placeholder, never a value: write a
@@ -25,17 +25,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sim/input.hpp"
 #include "wire/qak.hpp"
 
 namespace cargotwin::wire {
 
-struct ProfileError : std::runtime_error {
-  ProfileError(std::string file, std::string pointer, std::string what_is_wrong)
-      : std::runtime_error((file.empty() ? std::string("<inline>") : file) + ": " + (pointer.empty() ? std::string("/") : pointer) + ": " +
-                           what_is_wrong),
-        file(std::move(file)), pointer(std::move(pointer)), problem(std::move(what_is_wrong)) {}
-  std::string file, pointer, problem;
-};
+// a profile's mistakes are reported by the input layer, as a scenario's or a layout's are
+using ProfileError = sim::InputError;
 
 // the refusal reasons of the scenario format (docs/SCENARIOS.md)
 enum class RefusalReason { unknown_product, overweight, hold_full, productservice_unavailable };
@@ -84,7 +80,8 @@ struct Profile {
 Profile default_profile();
 // j: the profile document; file names it in errors
 Profile parse_profile(const nlohmann::json& j, const std::string& file);
-// read, parse (a JSON syntax error or a key repeated in one object is a ProfileError) and validate
+// read, parse (a JSON syntax error, a key repeated in one object or nesting deeper than the input
+// layer allows is a ProfileError) and validate
 Profile load_profile_file(const std::string& path);
 Profile parse_profile_text(const std::string& text, const std::string& file);
 

@@ -142,11 +142,11 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
     const char* expected;
   };
   const Case cases[] = {
-      {"[]", "|must be a profile object (docs/PROFILES.md), got array []"},
-      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\"; allowed here: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, led, contexts, mqtt"},
+      {"[]", "|must be a profile object (docs/PROFILES.md), got []"},
+      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\" (did you mean \"name\"?); allowed: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, led, contexts, mqtt"},
       {R"J({"name": ""})J", "/name|must be a non-empty string, got \"\""},
-      {R"J({"cargoservice": 3})J", "/cargoservice|must be an object {\"context\", \"actor\"}, got number 3"},
-      {R"J({"cargoservice": {"host": "x"}})J", "/cargoservice/host|unknown key \"host\"; allowed here: context, actor"},
+      {R"J({"cargoservice": 3})J", "/cargoservice|must be an object {\"context\", \"actor\"}, got 3"},
+      {R"J({"cargoservice": {"host": "x"}})J", "/cargoservice/host|unknown key \"host\"; allowed: context, actor"},
       {R"J({"cargoservice": {"context": "localhost"}})J",
        "/cargoservice/context|\"localhost\" is not host:port; allowed: a host name or address, ':', a port 1..65535 (e.g. \"localhost:8000\")"},
       {R"J({"cargoservice": {"context": "h:70000"}})J",
@@ -161,34 +161,34 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
        "/load/request/payload|\"loadreq(x)\" has no placeholder PID; it must hold it once, where the team's message has the value"},
       {R"J({"load": {"request": {"payload": "req(PID,PID)"}}})J", "/load/request/payload|\"req(PID,PID)\" has the placeholder PID more than once; allowed: once"},
       {R"J({"load": {"request": {"payload": "loadreq(PID"}}})J", "/load/request/payload|\"loadreq(PID\" is not a term: at column 12: "},
-      {R"J({"load": {"request": {"tipe": "request"}}})J", "/load/request/tipe|unknown key \"tipe\"; allowed here: name, payload"},
+      {R"J({"load": {"request": {"tipe": "request"}}})J", "/load/request/tipe|unknown key \"tipe\"; allowed: name, payload"},
       {R"J({"load": {"accepted": {"payload": "ok(SLOT,PID)"}}})J",
        "/load/accepted/payload|\"ok(SLOT,PID)\" has the variable PID, which is no placeholder of this message; placeholders allowed here: SLOT (a constant is a lower-case atom or a quoted one)"},
       {R"J({"load": {"accepted": {"name": "answer"}, "refused": {"name": "answer"}}})J",
        "/load/refused/name|\"answer\" is also the accepting reply's name; allowed: a name of its own (the twin tells the answers apart by name)"},
-      {R"J({"load": {"answer": {}}})J", "/load/answer|unknown key \"answer\"; allowed here: request, accepted, refused"},
-      {R"J({"slots": ["slot1"]})J", "/slots|must be an object {CANONICAL: \"the team's spelling\"}, e.g. {\"SLOT1\": \"slot1\"}, got array [\"slot1\"]"},
-      {R"J({"slots": {"SLOT1": 1}})J", "/slots/SLOT1|must be a non-empty string, got number 1"},
+      {R"J({"load": {"answer": {}}})J", "/load/answer|unknown key \"answer\"; allowed: request, accepted, refused"},
+      {R"J({"slots": ["slot1"]})J", "/slots|must be an object {CANONICAL: \"the team's spelling\"}, e.g. {\"SLOT1\": \"slot1\"}, got [\"slot1\"]"},
+      {R"J({"slots": {"SLOT1": 1}})J", "/slots/SLOT1|must be a non-empty string, got 1"},
       {R"J({"slots": {"SLOT1": "a", "SLOT2": "a"}})J", "/slots/SLOT2|\"a\" spells another slot too; allowed: one spelling per slot"},
       {R"J({"refusal_reasons": {"tooheavy": "heavy"}})J",
        "/refusal_reasons/tooheavy|\"heavy\" is no refusal reason of the scenario format; allowed: unknown_product, overweight, hold_full, productservice_unavailable"},
-      {R"J({"sonar_events": {"trigger": {}}})J", "/sonar_events/trigger|unknown key \"trigger\"; allowed here: container_trigger, container_absence, sonar_error, problem_solved"},
+      {R"J({"sonar_events": {"trigger": {}}})J", "/sonar_events/trigger|unknown key \"trigger\"; allowed: container_trigger, container_absence, sonar_error, problem_solved"},
       {R"J({"sonar_events": {"container_trigger": {"payload": "here(X)"}}})J",
        "/sonar_events/container_trigger/payload|\"here(X)\" has the variable X, which is no placeholder of this message; placeholders allowed here: D (a constant is a lower-case atom or a quoted one)"},
       {R"J({"led": {"on": {"payload": "led(ON)"}}})J",
        "/led/on/payload|\"led(ON)\" has the variable ON, which is no placeholder of this message; placeholders allowed here: none (write constants as lower-case atoms) (a constant is a lower-case atom or a quoted one)"},
       {R"J({"led": {"off": {"payload": "led(on)"}}})J", "/led/off|it is the same message as /led/on; allowed: a name or payload that tells the two apart"},
-      {R"J({"led": {"colour": "red"}})J", "/led/colour|unknown key \"colour\"; allowed here: actor, on, off, blink"},
+      {R"J({"led": {"colour": "red"}})J", "/led/colour|unknown key \"colour\"; allowed: actor, on, off, blink"},
       {R"J({"contexts": "localhost:8128"})J", "/contexts|must be an array of \"host:port\" strings, got \"localhost:8128\""},
       {R"J({"contexts": ["localhost:8128", "nowhere"]})J",
        "/contexts/1|\"nowhere\" is not host:port; allowed: a host name or address, ':', a port 1..65535 (e.g. \"localhost:8000\")"},
       {R"J({"mqtt": "localhost:1883"})J", "/mqtt|must be an object {\"broker\": \"host:port\", \"topic\"}, got \"localhost:1883\""},
-      {R"J({"mqtt": {"host": "localhost"}})J", "/mqtt/host|unknown key \"host\"; allowed here: broker, topic"},
+      {R"J({"mqtt": {"host": "localhost"}})J", "/mqtt/host|unknown key \"host\"; allowed: broker, topic"},
       {R"J({"mqtt": {"broker": "localhost"}})J",
        "/mqtt/broker|\"localhost\" is not host:port; allowed: a host name or address, ':', a port 1..65535 (e.g. \"localhost:8000\")"},
       {R"J({"mqtt": {"topic": "unibo/+/events"}})J",
        "/mqtt/topic|\"unibo/+/events\" is not an event topic; allowed: 1..1024 characters without + # or NUL (e.g. \"unibo/qak/events\")"},
-      {R"J({"name": "a", "name": "b"})J", "|the key \"name\" is repeated in one object; allowed: each key once"},
+      {R"J({"name": "a", "name": "b"})J", "/name|key \"name\" appears twice in the same object; allowed: each key once"},
   };
   for (const auto& c : cases) {
     INFO(c.text);
@@ -197,8 +197,10 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
     if (want.back() == ' ') CHECK(got.rfind(want, 0) == 0);  // the parser's own reason follows
     else CHECK(got == want);
   }
-  // not JSON at all
-  CHECK(error_of("{\"name\": ").rfind("|not JSON: ", 0) == 0);
+  // not JSON at all: where the text stops being JSON
+  CHECK(error_of("{\"name\": ").rfind("|invalid JSON at line 1, column ", 0) == 0);
+  // a key of a mapping that has a '/' in it is one token of the pointer
+  CHECK(error_of(R"J({"slots": {"a/b": 2}})J") == "/slots/a~1b|must be a non-empty string, got 2");
 }
 
 TEST_CASE("a profile file that is missing or not a regular file") {
