@@ -69,6 +69,11 @@ std::string bus_payload(const Term& t) {
 }  // namespace
 
 const char* to_string(Handling h) { return h == Handling::automatic ? "auto" : "commanded"; }
+std::optional<Handling> handling_from(std::string_view word) {
+  for (Handling h : {Handling::automatic, Handling::commanded})
+    if (word == to_string(h)) return h;
+  return std::nullopt;
+}
 
 std::optional<HostPort> parse_host_port(const std::string& text, std::string& why) {
   auto e = wire::parse_endpoint(text);
@@ -83,7 +88,7 @@ std::optional<HostPort> parse_host_port(const std::string& text, std::string& wh
 std::string configure(const nlohmann::json& raw, const std::string& scenario_file, const QakOptions& cli, QakConfig& cfg, bool& on) {
   on = false;
   if (raw.contains("handling") && raw["handling"].is_string())
-    cfg.handling = raw["handling"] == "commanded" ? Handling::commanded : Handling::automatic;
+    cfg.handling = handling_from(raw["handling"].get<std::string>()).value_or(Handling::automatic);
   const nlohmann::json* s = raw.contains("system") && raw["system"].is_object() ? &raw["system"] : nullptr;
   std::string why;
   // the profile first: the keys and options below override what it says

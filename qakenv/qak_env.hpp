@@ -27,6 +27,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -41,6 +42,7 @@ namespace cargotwin::qakenv {
 
 enum class Handling { automatic, commanded };
 const char* to_string(Handling h);  // auto | commanded
+std::optional<Handling> handling_from(std::string_view word);  // "auto" | "commanded"; else nullopt
 
 using HostPort = wire::Endpoint;
 // "HOST:PORT" (PORT 1..65535, HOST not empty); nullopt and `why` says what is wrong

@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 
+#include "qakenv/qak_env.hpp"
 #include "wire/profile.hpp"
 
 namespace cargotwin::scenarios {
@@ -706,10 +707,7 @@ struct ScenarioParser : Checker {
   // "system": {"qak": "HOST:PORT", "cargoservice": NAME, "profile": FILE} and "handling": "auto" |
   // "commanded" (docs/QAK-WIRE.md §7); the runner's owner reads them from the raw document
   void system_under_test(const json& j) {
-    if (j.contains("handling")) {
-      const std::string h = string(j["handling"], "/handling");
-      if (h != "auto" && h != "commanded") fail("/handling", "\"" + h + "\" is not a handling mode; allowed: auto, commanded");
-    }
+    if (j.contains("handling")) choice_of(j["handling"], "/handling", {qakenv::Handling::automatic, qakenv::Handling::commanded});
     if (!j.contains("system")) return;
     const json& v = j["system"];
     object(v, "/system", "an object {\"qak\": \"HOST:PORT\", \"cargoservice\": NAME, \"profile\": FILE}");
