@@ -14,6 +14,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "scenarios/run_record.hpp"
 #include "serve/clip.hpp"
 
 namespace cargotwin::serve {
@@ -198,7 +199,7 @@ void WhatIfs::read_verdict(Item& it, int status) {
       v["violations"] = r["invariant_violations"].size();
       v["incidents"] = r["incidents"].size();
       v["loaded"] = 0;
-      for (const auto& q : r["requests"]) v["loaded"] = v["loaded"].get<int>() + (q.value("outcome", "") == "loaded" ? 1 : 0);
+      for (const auto& q : r["requests"]) v["loaded"] = v["loaded"].get<int>() + (scenarios::outcome_of(q.value("outcome", "")) == scenarios::Outcome::loaded ? 1 : 0);
       it.state = code == 0 ? Item::State::passed : Item::State::failed;
     } catch (const std::exception& e) {
       it.state = Item::State::error;

@@ -151,8 +151,7 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
 
 TEST_CASE("frames go to ffmpeg in yuv420p as ffmpeg itself would convert them", "[video]") {
   if (!VideoWriter::ffmpeg_available()) {
-    REQUIRE(std::getenv("CI") == nullptr);  // CI installs ffmpeg: its absence there is a failure
-    WARN("ffmpeg not found: conversion test skipped (apt-get install ffmpeg)");
+    cargotwin::testing::tool_missing("ffmpeg not found: conversion test skipped (apt-get install ffmpeg)");
     return;
   }
   // smooth gradients and flat colour blocks, as rendered frames have
