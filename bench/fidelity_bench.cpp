@@ -169,8 +169,8 @@ PortGeometry port_geometry(const hold::HoldWorld& hw) {
   g.sonar_z = 1e9;
   for (const auto& b : hw.fixture_boxes()) {
     const bool over = std::abs(b.pos[0] - cx) < 1e-6 && std::abs(b.pos[1] - cy) < 1e-6;
-    if (b.role == "sonar" && over) g.sonar_z = std::min(g.sonar_z, b.pos[2] - b.half[2]);
-    if (b.role == "ioport" && over) {
+    if (b.role == sim::BodyRole::sonar && over) g.sonar_z = std::min(g.sonar_z, b.pos[2] - b.half[2]);
+    if (b.role == sim::BodyRole::ioport && over) {
       g.bed_top = b.pos[2] + b.half[2];
       g.bed_face_x = b.pos[0] + b.half[0];
     }

@@ -114,7 +114,7 @@ int hashes(int every) {
   std::uint64_t all = 1469598103934665603ull;
   for (const Case& c : cases) {
     render::RenderOptions ro;
-    ro.width = c.w, ro.height = c.h, ro.samples = c.samples, ro.camera = c.camera;
+    ro.width = c.w, ro.height = c.h, ro.samples = c.samples, ro.camera = render::parse_camera(c.camera);
     auto r = render::Renderer::create(ro);
     if (!r->available()) {
       std::fprintf(stderr, "render_bench: the OSMesa renderer is not available: %s\n", r->why_not().c_str());
@@ -188,7 +188,7 @@ int main(int argc, char** argv) {
     render::RenderOptions ro;
     ro.width = c.w;
     ro.height = c.h;
-    ro.camera = c.camera;
+    ro.camera = render::parse_camera(c.camera);
     ro.samples = c.samples;
     auto r = render::Renderer::create(ro);
     if (!r->available()) {

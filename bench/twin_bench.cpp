@@ -162,7 +162,7 @@ std::string mjcf(const hold::HoldWorld& hw) {
     << "  <worldbody>\n";
   int n = 0;
   for (const auto& b : hw.fixture_boxes()) {
-    x << "    <geom name=\"" << b.role << n++ << "\" type=\"box\" size=\"" << b.half[0] << " " << b.half[1] << " " << b.half[2]
+    x << "    <geom name=\"" << to_string(b.role) << n++ << "\" type=\"box\" size=\"" << b.half[0] << " " << b.half[1] << " " << b.half[2]
       << "\" pos=\"" << b.pos[0] << " " << -b.pos[1] << " " << b.pos[2] << "\" friction=\"" << b.friction << " 0 0\"/>\n";
   }
   const auto start = hw.world().pose(hw.robot().chassis());

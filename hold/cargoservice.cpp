@@ -64,15 +64,6 @@ int parse_pid(const std::string& text) {
 
 }  // namespace
 
-const char* to_string(SlotStatus s) {
-  switch (s) {
-    case SlotStatus::free: return "free";
-    case SlotStatus::reserved: return "reserved";
-    case SlotStatus::occupied: return "occupied";
-  }
-  return "free";
-}
-
 CargoService::CargoService(const LayoutDef& layout, CargoConfig cfg) : cfg_(std::move(cfg)) {
   if (!(cfg_.max_load_kg > 0.0)) throw std::invalid_argument("cargoservice: max_load_kg must be > 0 kg");
   if (!(cfg_.product_timeout_s > 0.0)) throw std::invalid_argument("cargoservice: product_timeout_s must be > 0 s");

@@ -51,6 +51,7 @@
 #include "hold/layout.hpp"
 #include "hold/request.hpp"
 #include "sim/bus.hpp"
+#include "sim/scene.hpp"
 
 namespace cargotwin::hold {
 
@@ -62,8 +63,9 @@ struct CargoConfig {
   std::string led = "led";         // the LED device: led(on) / led(off) dispatches
 };
 
-enum class SlotStatus { free, reserved, occupied };
-const char* to_string(SlotStatus s);
+// the slot statuses of the HUD (the built-in logic never uses full: a permanently full slot is not
+// among its slots); slot_changed(S, STATUS) spells them with sim::to_string
+using sim::SlotStatus;
 
 struct SlotState {
   std::string name;

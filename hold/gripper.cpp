@@ -49,16 +49,18 @@ void Gripper::tick(const sim::SensorView& v, sim::Commands& out, sim::Bus& bus) 
       bus.reply("containertaken", name_, to, "ok(" + arg_ + ")");
     } else if (v.gripper == sim::GripperState::failed || v.gripper == sim::GripperState::empty) {
       op_ = Op::none;
-      bus.reply("takefailed", name_, to, "fail(" + (v.gripper_detail.empty() ? std::string("no_container_in_reach") : v.gripper_detail) + ")");
+      const auto cause = v.gripper_fault == sim::GripperFault::none ? sim::GripperFault::no_container_in_reach : v.gripper_fault;
+      bus.reply("takefailed", name_, to, std::string("fail(") + to_string(cause) + ")");
     }
   } else {
     if (v.gripper == sim::GripperState::empty) {
       op_ = Op::none;
       bus.reply("containerreleased", name_, to, "ok(" + arg_ + ")");
     } else if (v.gripper == sim::GripperState::failed ||
-               (v.gripper == sim::GripperState::taking && v.gripper_detail == "jammed_releasing")) {
+               (v.gripper == sim::GripperState::taking && v.gripper_fault == sim::GripperFault::jammed_releasing)) {
       op_ = Op::none;
-      bus.reply("releasefailed", name_, to, "fail(" + (v.gripper_detail.empty() ? std::string("nothing_to_release") : v.gripper_detail) + ")");
+      const auto cause = v.gripper_fault == sim::GripperFault::none ? sim::GripperFault::nothing_to_release : v.gripper_fault;
+      bus.reply("releasefailed", name_, to, std::string("fail(") + to_string(cause) + ")");
     }
   }
 }

@@ -27,6 +27,11 @@ const sim::Rgba block_green{0.30f, 0.47f, 0.25f, 1};
 const sim::Rgba floor_olive{0.66f, 0.71f, 0.42f, 1};
 }  // namespace
 
+std::string FixtureContact::text() const {
+  if (crate) return "block." + std::to_string(crate->x) + "_" + std::to_string(crate->y);
+  return to_string(role) + (slot.empty() ? std::string() : "." + slot);
+}
+
 HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 7919 + 17) {
   sim::WorldConfig wc;
   wc.physics_hz = cfg.physics_hz;
@@ -36,12 +41,12 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
   const double W = L.cols * c, H = L.rows * c;
 
   // floor: a thick box whose top is z = 0
-  add_fixture("floor", "", {box(W / 2 + wall_t * 2, H / 2 + wall_t * 2, 0.05)}, {W / 2, H / 2, -0.05}, cfg.floor_friction, floor_olive);
+  add_fixture(sim::BodyRole::floor, "", {box(W / 2 + wall_t * 2, H / 2 + wall_t * 2, 0.05)}, {W / 2, H / 2, -0.05}, cfg.floor_friction, floor_olive);
   // perimeter walls
-  add_fixture("wall", "", {box(wall_t / 2, H / 2 + wall_t, wall_h / 2)}, {-wall_t / 2, H / 2, wall_h / 2}, 0.5, wall_green);
-  add_fixture("wall", "", {box(wall_t / 2, H / 2 + wall_t, wall_h / 2)}, {W + wall_t / 2, H / 2, wall_h / 2}, 0.5, wall_green);
-  add_fixture("wall", "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, -wall_t / 2, wall_h / 2}, 0.5, wall_green);
-  add_fixture("wall", "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, H + wall_t / 2, wall_h / 2}, 0.5, wall_green);
+  add_fixture(sim::BodyRole::wall, "", {box(wall_t / 2, H / 2 + wall_t, wall_h / 2)}, {-wall_t / 2, H / 2, wall_h / 2}, 0.5, wall_green);
+  add_fixture(sim::BodyRole::wall, "", {box(wall_t / 2, H / 2 + wall_t, wall_h / 2)}, {W + wall_t / 2, H / 2, wall_h / 2}, 0.5, wall_green);
+  add_fixture(sim::BodyRole::wall, "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, -wall_t / 2, wall_h / 2}, 0.5, wall_green);
+  add_fixture(sim::BodyRole::wall, "", {box(W / 2 + wall_t, wall_t / 2, wall_h / 2)}, {W / 2, H + wall_t / 2, wall_h / 2}, 0.5, wall_green);
 
   auto centre = [&](const GridCell& k) { return sim::Vec3{(k.x + 0.5) * c, (k.y + 0.5) * c, 0}; };
   auto is_slot_cell = [&](const GridCell& k) -> const SlotDef* {
@@ -59,22 +64,22 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
       if (k == L.ioport_cell) continue;  // built below
       const SlotDef* s = is_slot_cell(k);
       if (!s) {
-        add_fixture("block", "", {box(c / 2, c / 2, wall_h / 2)}, {m[0], m[1], wall_h / 2}, 0.5, block_green);
+        add_fixture(sim::BodyRole::block, "", {box(c / 2, c / 2, wall_h / 2)}, {m[0], m[1], wall_h / 2}, 0.5, block_green);
         continue;
       }
       if (s->permanently_full || !s->pose) {
-        add_fixture("slot_full", s->name, {box(c / 2, c / 2, wall_h / 2)}, {m[0], m[1], wall_h / 2}, 0.5, block_green);
+        add_fixture(sim::BodyRole::slot_full, s->name, {box(c / 2, c / 2, wall_h / 2)}, {m[0], m[1], wall_h / 2}, 0.5, block_green);
         continue;
       }
       // a bay: a roller bed and three walls, open towards the robot's pose
       const double bed = slot_bed_top_m();
-      add_fixture("slot", s->name, {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, block_green);
+      add_fixture(sim::BodyRole::slot, s->name, {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, block_green);
       const int ox = s->pose->x - k.x, oy = s->pose->y - k.y;  // the open side
       const int sides[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
       for (const auto& sd : sides) {
         if (sd[0] == ox && sd[1] == oy) continue;
         const double hx = sd[0] != 0 ? bay_t / 2 : c / 2, hy = sd[1] != 0 ? bay_t / 2 : c / 2;
-        add_fixture("slot", s->name, {box(hx, hy, wall_h / 2)},
+        add_fixture(sim::BodyRole::slot, s->name, {box(hx, hy, wall_h / 2)},
                     {m[0] + sd[0] * (c / 2 - bay_t / 2), m[1] + sd[1] * (c / 2 - bay_t / 2), wall_h / 2}, 0.5, block_green);
       }
     }
@@ -83,18 +88,18 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
   {
     const sim::Vec3 m = centre(L.ioport_cell);
     const double bed = ioport_bed_top_m();
-    add_fixture("ioport", "", {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, {0.55f, 0.6f, 0.35f, 1});
+    add_fixture(sim::BodyRole::ioport, "", {box(c / 2, c / 2, bed / 2)}, {m[0], m[1], bed / 2}, roller_friction, {0.55f, 0.6f, 0.35f, 1});
     const double ddx = L.ioport_cell.x - L.ioport_pickup.x, ddy = L.ioport_cell.y - L.ioport_pickup.y;  // outwards
     const double sonar_z = bed + 0.75 * cfg_.dfree_cm / 100.0;
     const double arm_len = c / 2;
     // the arm runs from the port's outer edge to its centre, above the sonar head
     const sim::Vec3 arm{m[0] + ddx * arm_len / 2, m[1] + ddy * arm_len / 2, sonar_z + 0.035};
-    add_fixture("sonar", "", {box(std::abs(ddx) > 0 ? arm_len / 2 : 0.015, std::abs(ddy) > 0 ? arm_len / 2 : 0.015, 0.01)}, arm, 0.5,
+    add_fixture(sim::BodyRole::sonar, "", {box(std::abs(ddx) > 0 ? arm_len / 2 : 0.015, std::abs(ddy) > 0 ? arm_len / 2 : 0.015, 0.01)}, arm, 0.5,
                 {0.9f, 0.45f, 0.2f, 1});
-    add_fixture("sonar", "", {box(0.025, 0.025, 0.0125)}, {m[0], m[1], sonar_z + 0.0125}, 0.5, {0.95f, 0.5f, 0.2f, 1});
+    add_fixture(sim::BodyRole::sonar, "", {box(0.025, 0.025, 0.0125)}, {m[0], m[1], sonar_z + 0.0125}, 0.5, {0.95f, 0.5f, 0.2f, 1});
     sonar_pos_ = {m[0], m[1], sonar_z};
     // the post holding the arm, at the port's outer edge
-    add_fixture("sonar", "", {box(0.02, 0.02, (sonar_z + 0.045) / 2)},
+    add_fixture(sim::BodyRole::sonar, "", {box(0.02, 0.02, (sonar_z + 0.045) / 2)},
                 {m[0] + ddx * (c / 2 - 0.02), m[1] + ddy * (c / 2 - 0.02), (sonar_z + 0.045) / 2}, 0.5, {0.9f, 0.45f, 0.2f, 1});
   }
 
@@ -106,10 +111,10 @@ HoldWorld::HoldWorld(const HoldWorldConfig& cfg) : cfg_(cfg), rng_(cfg.seed * 79
 
 HoldWorld::~HoldWorld() = default;
 
-sim::BodyId HoldWorld::add_fixture(const std::string& role, const std::string& slot, std::vector<sim::ShapePart> parts,
+sim::BodyId HoldWorld::add_fixture(sim::BodyRole role, const std::string& slot, std::vector<sim::ShapePart> parts,
                                    sim::Vec3 pos, double friction, sim::Rgba color) {
   sim::BodyDef d;
-  d.name = role + (slot.empty() ? "" : "." + slot);
+  d.name = to_string(role) + (slot.empty() ? std::string() : "." + slot);
   d.parts = parts;
   d.mass = 0;
   d.pos = pos;
@@ -145,8 +150,8 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
   world_->step();
   // the robot must never touch a fixture (walls, blocks, bays, the port), nor the crates a scenario
   // put in the way; what was touched is remembered for the report
-  auto touched = [&](const std::string& what) {
-    last_contact_what_ = what;
+  auto touched = [&](FixtureContact what) {
+    last_contact_ = std::move(what);
     ++fixture_contacts_;
   };
   // each robot body's contacts, asked once (the floor is always among them: a wheel stands on it)
@@ -155,11 +160,11 @@ void HoldWorld::physics_step(const sim::Commands& cmd) {
   for (const auto& list : touching_)
     for (const auto& o : list)
       for (const auto& f : fixtures_)
-        if (f.body == o && f.role != "floor") touched(f.role + (f.slot.empty() ? "" : "." + f.slot));
+        if (f.body == o && f.role != sim::BodyRole::floor) touched({f.role, f.slot, std::nullopt});
   for (const auto& list : touching_)
     for (const auto& o : list)
       for (const auto& [cell, id] : blocks_)
-        if (id == o) touched("block." + std::to_string(cell.x) + "_" + std::to_string(cell.y));
+        if (id == o) touched({sim::BodyRole::block, "", cell});
 }
 
 void HoldWorld::gripper_step(const sim::Commands& cmd) {
@@ -180,7 +185,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     }
     if (found < 0) {
       gripper_state_ = sim::GripperState::failed;
-      gripper_detail_ = "no_container_in_reach";
+      gripper_fault_ = sim::GripperFault::no_container_in_reach;
       return;
     }
     const double yaw_c = world_->pose(containers_[static_cast<std::size_t>(found)].body).yaw;
@@ -193,7 +198,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     world_->allow_sleep(containers_[static_cast<std::size_t>(found)].body, false);  // awake while handled
     clamped_ = found;
     gripper_state_ = sim::GripperState::taking;
-    gripper_detail_.clear();
+    gripper_fault_ = sim::GripperFault::none;
     gripper_t0_ = t;
   } else if (cmd.gripper == sim::GripperCommand::release && clamp_ && gripper_state_ == sim::GripperState::holding) {
     world_->free_axis(*clamp_, 0, -2.0, 2.0);
@@ -202,7 +207,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     gripper_t0_ = t;
   } else if (cmd.gripper == sim::GripperCommand::release && !clamp_) {
     gripper_state_ = sim::GripperState::failed;
-    gripper_detail_ = "nothing_to_release";
+    gripper_fault_ = sim::GripperFault::nothing_to_release;
   }
   if (!clamp_) return;
   const double x = world_->servo_position(*clamp_, 0), y = world_->servo_position(*clamp_, 1);
@@ -241,7 +246,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
       clamp_.reset();
       clamped_ = -1;
       gripper_state_ = sim::GripperState::failed;
-      gripper_detail_ = "jammed_taking";
+      gripper_fault_ = sim::GripperFault::jammed_taking;
     }
   } else if (gripper_state_ == sim::GripperState::releasing) {
     if (x > reach - 0.008) {
@@ -255,7 +260,7 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
       // jammed on the way out: pull it back on board and say so
       world_->set_servo(*clamp_, 0, 0.0, p.gripper_speed_m_s, p.gripper_max_force_n);
       gripper_state_ = sim::GripperState::taking;
-      gripper_detail_ = "jammed_releasing";
+      gripper_fault_ = sim::GripperFault::jammed_releasing;
       gripper_t0_ = t;
     }
   }
@@ -291,7 +296,7 @@ void HoldWorld::sense(sim::SensorView& v) {
     v.sonar_valid = sonar_valid_;
   }
   v.gripper = gripper_state_;
-  v.gripper_detail = gripper_detail_;
+  v.gripper_fault = gripper_fault_;
 }
 
 int HoldWorld::deliver_container(int pid, double mass_kg) {
@@ -402,10 +407,10 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
   s.hold_w_m = L.cols * L.cell_m;
   s.hold_h_m = L.rows * L.cell_m;
   s.hud = hud;
-  auto status_of = [&](const std::string& slot) -> std::string {
+  auto status_of = [&](const std::string& slot) {
     for (const auto& h : hud.slots)
       if (h.name == slot) return h.status;
-    return "free";
+    return sim::SlotStatus::free;
   };
   for (const auto& f : fixtures_) {
     for (const auto& p : f.parts) {
@@ -415,12 +420,12 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
       b.pos = f.pos;
       b.role = f.role;
       b.color = f.color;
-      if (f.role == "slot" || f.role == "slot_full") {
+      if (f.role == sim::BodyRole::slot || f.role == sim::BodyRole::slot_full) {
         b.label = f.slot;
-        const std::string st = f.role == "slot_full" ? "full" : status_of(f.slot);
-        if (st == "reserved") b.color = {0.85f, 0.65f, 0.2f, 1};
-        else if (st == "occupied") b.color = {0.25f, 0.45f, 0.75f, 1};
-        else if (st == "full") b.color = {0.45f, 0.3f, 0.3f, 1};
+        const sim::SlotStatus st = f.role == sim::BodyRole::slot_full ? sim::SlotStatus::full : status_of(f.slot);
+        if (st == sim::SlotStatus::reserved) b.color = {0.85f, 0.65f, 0.2f, 1};
+        else if (st == sim::SlotStatus::occupied) b.color = {0.25f, 0.45f, 0.75f, 1};
+        else if (st == sim::SlotStatus::full) b.color = {0.45f, 0.3f, 0.3f, 1};
       }
       s.bodies.push_back(b);
     }
@@ -431,7 +436,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.half = {0.4 * L.cell_m, 0.4 * L.cell_m, 0.001};
     b.pos = {(L.home.x + 0.5) * L.cell_m, (L.home.y + 0.5) * L.cell_m, 0.001};
     b.color = {0.95f, 0.85f, 0.4f, 1};
-    b.role = "home";
+    b.role = sim::BodyRole::home;
     b.label = "HOME";
     s.bodies.push_back(b);
   }
@@ -440,7 +445,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.half = {0.35 * L.cell_m, 0.35 * L.cell_m, 0.2};
     b.pos = world_->pose(id).pos;
     b.color = {0.55f, 0.35f, 0.2f, 1};
-    b.role = "block";
+    b.role = sim::BodyRole::block;
     s.bodies.push_back(b);
   }
   for (const auto& k : containers_) {
@@ -451,7 +456,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.pos = p.pos;
     b.quat = p.quat;
     b.color = {0.80f, 0.45f, 0.18f, 1};
-    b.role = "container";
+    b.role = sim::BodyRole::container;
     b.label = std::to_string(k.pid);
     s.bodies.push_back(b);
   }
@@ -466,14 +471,14 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.pos = world_->to_world(robot_->chassis(), {0, 0, rp.chassis_bottom_m + hh});
     b.quat = cp.quat;
     b.color = {0.92f, 0.92f, 0.95f, 1};
-    b.role = "chassis";
+    b.role = sim::BodyRole::chassis;
     s.bodies.push_back(b);
     sim::VisualBody d;
     d.half = {rp.deck_half_m, rp.deck_half_m, rp.deck_thickness_m / 2};
     d.pos = world_->to_world(robot_->chassis(), {0, 0, rp.chassis_top_m + rp.deck_thickness_m / 2});
     d.quat = cp.quat;
     d.color = {0.30f, 0.38f, 0.85f, 1};
-    d.role = "chassis";
+    d.role = sim::BodyRole::chassis;
     s.bodies.push_back(d);
     // a front marker so heading is visible
     sim::VisualBody f;
@@ -481,7 +486,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     f.pos = world_->to_world(robot_->chassis(), {rp.chassis_radius_m - 0.02, 0, rp.chassis_top_m - 0.03});
     f.quat = cp.quat;
     f.color = {0.1f, 0.1f, 0.12f, 1};
-    f.role = "chassis";
+    f.role = sim::BodyRole::chassis;
     s.bodies.push_back(f);
   }
   const sim::Quat rx90{std::sin(pi / 4), 0, 0, std::cos(pi / 4)};
@@ -493,7 +498,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.pos = wp.pos;
     b.quat = qmul(wp.quat, rx90);
     b.color = {0.12f, 0.12f, 0.12f, 1};
-    b.role = "wheel";
+    b.role = sim::BodyRole::wheel;
     s.bodies.push_back(b);
   }
   // the LED, on the sonar's post
@@ -504,7 +509,7 @@ sim::SceneView HoldWorld::scene(const sim::Hud& hud) const {
     b.pos = {sonar_pos_[0], sonar_pos_[1], sonar_pos_[2] + 0.09};
     b.color = hud.led_on ? sim::Rgba{1.0f, 0.1f, 0.05f, 1} : sim::Rgba{0.35f, 0.1f, 0.1f, 1};
     b.emissive = hud.led_on;
-    b.role = "led";
+    b.role = sim::BodyRole::led;
     s.bodies.push_back(b);
   }
   // the sonar beam down to what it sees, coloured by what it reports

@@ -28,6 +28,16 @@
 
 namespace cargotwin::hold {
 
+// what the robot touched of the hold's fixed bodies: a fixture by its role (a bay also by its slot),
+// or a crate a scenario put in the way (role block, with its cell)
+struct FixtureContact {
+  sim::BodyRole role = sim::BodyRole::wall;  // wall, block, slot, slot_full, ioport or sonar
+  std::string slot;                          // slot, slot_full: the slot's name
+  std::optional<robot::GridCell> crate;      // a crate's cell
+  // as the report says it: "wall", "slot.SLOT1", "ioport", "block.0_2" (a crate), ...
+  std::string text() const;
+};
+
 struct HoldWorldConfig {
   LayoutDef layout;
   double floor_friction = 0.8;
@@ -81,13 +91,13 @@ class HoldWorld {
   bool last_sonar_valid() const { return sonar_valid_; }
   // bodies that the robot must never touch (walls, blocks, slot bays) and how often it did
   int fixture_contacts() const { return fixture_contacts_; }
-  // what the latest such contact touched ("wall", "slot.SLOT1", "ioport", "block.0_2", ...)
-  const std::string& last_contact_what() const { return last_contact_what_; }
+  // what the latest such contact touched
+  const FixtureContact& last_contact() const { return last_contact_; }
   bool robot_cell_free() const;
   // the fixed boxes of the hold (floor, walls, blocks, bays, the IOPort, the sonar) as Bullet
   // collides with them: what a model of the same hold in another engine needs
   struct FixtureBox {
-    std::string role;  // floor | wall | block | slot | slot_full | ioport | sonar
+    sim::BodyRole role;  // floor, wall, block, slot, slot_full, ioport or sonar
     sim::Vec3 pos, half;  // hold frame, m (no rotation)
     double friction = 0;
   };
@@ -111,13 +121,13 @@ class HoldWorld {
  private:
   struct Fixture {
     sim::BodyId body;
-    std::string role;      // wall | block | slot | slot_full | ioport | sonar
+    sim::BodyRole role;    // floor, wall, block, slot, slot_full, ioport or sonar
     std::string slot;      // slot name for slot parts
     sim::Rgba color;
     std::vector<sim::ShapePart> parts;
     sim::Vec3 pos;
   };
-  sim::BodyId add_fixture(const std::string& role, const std::string& slot, std::vector<sim::ShapePart> parts,
+  sim::BodyId add_fixture(sim::BodyRole role, const std::string& slot, std::vector<sim::ShapePart> parts,
                           sim::Vec3 pos, double friction, sim::Rgba color);
   void gripper_step(const sim::Commands& cmd);
   double sonar_reading();
@@ -132,7 +142,7 @@ class HoldWorld {
   std::optional<sim::JointId> clamp_;
   int clamped_ = -1;
   sim::GripperState gripper_state_ = sim::GripperState::empty;
-  std::string gripper_detail_;
+  sim::GripperFault gripper_fault_ = sim::GripperFault::none;
   double gripper_t0_ = 0;
   bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
   double held_since_ = 0;
@@ -147,7 +157,7 @@ class HoldWorld {
   std::mt19937_64 rng_;
   std::normal_distribution<double> unit_{0.0, 1.0};
   int fixture_contacts_ = 0;
-  std::string last_contact_what_;
+  FixtureContact last_contact_;
   sim::Vec3 sonar_pos_{0, 0, 0};
   std::vector<sim::BodyId> touching_[3];  // the robot's bodies' contacts at the latest step (reused storage)
 };

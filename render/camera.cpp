@@ -130,7 +130,7 @@ std::array<Vec3, 8> Bounds::corners() const {
 Bounds scene_bounds(const sim::SceneView& scene) {
   Bounds b{{0, 0, 0}, {std::max(scene.hold_w_m, 0.1), std::max(scene.hold_h_m, 0.1), 0.3}};
   for (const sim::VisualBody& v : scene.bodies) {
-    if (v.role != "floor" && v.role != "wall" && v.role != "led" && v.role != "sonar") continue;
+    if (v.role != sim::BodyRole::floor && v.role != sim::BodyRole::wall && v.role != sim::BodyRole::led && v.role != sim::BodyRole::sonar) continue;
     // the body's oriented box, grown into the bounds corner by corner
     const Mat4 m = translation({v.pos[0], v.pos[1], v.pos[2]}) * rotation(v.quat);
     for (int i = 0; i < 8; ++i) {
@@ -143,8 +143,6 @@ Bounds scene_bounds(const sim::SceneView& scene) {
   }
   return b;
 }
-
-bool known_camera(const std::string& name) { return name == "overview" || name == "top" || name == "follow"; }
 
 // the largest scale that fits the bounds into the region, centred in it
 PlanTransform top_plan(const sim::SceneView& scene, int /*width*/, int height, int region_w) {
@@ -194,11 +192,11 @@ Camera fit_perspective(const Vec3& eye_h, const Vec3& target_h, const std::array
 
 }  // namespace
 
-Camera make_camera(const sim::SceneView& scene, const std::string& name, int width, int height, int region_w) {
+Camera make_camera(const sim::SceneView& scene, CameraView view, int width, int height, int region_w) {
   const Bounds b = scene_bounds(scene);
   const Vec3 c = b.centre();
   const double diag = length(b.hi - b.lo);
-  if (name == "top") {
+  if (view == CameraView::top) {
     // straight down: pixel = x0 + x * s, y0 + y * s; higher z is nearer
     const PlanTransform tf = top_plan(scene, width, height, region_w);
     const double zlo = b.lo.z - 1.0, zhi = b.hi.z + 3.0;
@@ -216,7 +214,7 @@ Camera make_camera(const sim::SceneView& scene, const std::string& name, int wid
     cam.eye = {c.x, c.y, zhi};
     return cam;
   }
-  if (name == "overview") {
+  if (view == CameraView::overview) {
     // from the IOPort side (+y), 52 degrees above the floor, far enough for a 40 degree view
     const double el = 52.0 * std::numbers::pi / 180.0, tan_half = std::tan(20.0 * std::numbers::pi / 180.0);
     const Vec3 back{0, std::cos(el), std::sin(el)};
@@ -234,7 +232,7 @@ Camera make_camera(const sim::SceneView& scene, const std::string& name, int wid
     const Vec3 eye = target + back * dist;
     return fit_perspective(eye, target, b.corners(), width, height, region_w, dist + 2 * diag + 5);
   }
-  if (name == "follow") {
+  if (view == CameraView::follow) {
     // behind and above the robot, looking a little ahead of it
     const Vec3 robot{scene.robot_x, scene.robot_y, 0.0};
     const Vec3 fwd{std::cos(scene.robot_yaw_rad), std::sin(scene.robot_yaw_rad), 0.0};
@@ -257,7 +255,8 @@ Camera make_camera(const sim::SceneView& scene, const std::string& name, int wid
     cam.eye = eye;
     return cam;
   }
-  throw std::invalid_argument("unknown camera '" + name + "': use overview, top or follow");
+  // only a value cast from outside the enum gets here
+  throw std::invalid_argument("camera " + std::to_string(static_cast<int>(view)) + " is none of overview, top, follow");
 }
 
 }  // namespace cargotwin::render::detail

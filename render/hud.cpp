@@ -18,11 +18,13 @@ std::string fixed(double v, int digits) {
   return os.str();
 }
 
-Rgb8 status_color(const std::string& s) {
-  if (s == "free") return {96, 206, 112};
-  if (s == "reserved") return {240, 196, 64};
-  if (s == "occupied") return {244, 132, 52};
-  if (s == "full") return {232, 72, 72};
+Rgb8 status_color(sim::SlotStatus s) {
+  switch (s) {
+    case sim::SlotStatus::free: return {96, 206, 112};
+    case sim::SlotStatus::reserved: return {240, 196, 64};
+    case sim::SlotStatus::occupied: return {244, 132, 52};
+    case sim::SlotStatus::full: return {232, 72, 72};
+  }
   return {170, 170, 170};
 }
 
@@ -139,7 +141,7 @@ void draw_hud(Image& img, const sim::Hud& hud) {
     draw_text(img, x, y, detail::fit_text(sl.name, Font::sans, px, c_status - x - 4), Font::sans, px, white);
     fill_rect(img, static_cast<int>(c_status), static_cast<int>(y - px * 0.72), std::max(2, static_cast<int>(px * 0.3)),
               static_cast<int>(px * 0.8), sc);
-    draw_text(img, c_status + px * 0.55, y, detail::fit_text(sl.status, Font::sans, px, c_pid - c_status - px),
+    draw_text(img, c_status + px * 0.55, y, detail::fit_text(to_string(sl.status), Font::sans, px, c_pid - c_status - px),
               Font::sans, px, sc);
     draw_text(img, c_pid, y, sl.pid ? std::to_string(sl.pid) : "-", Font::mono, px, white);
     const std::string kg = sl.weight_kg > 0 ? fixed(sl.weight_kg, 1) : "-";

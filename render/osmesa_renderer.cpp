@@ -285,7 +285,7 @@ float luminance(const sim::Rgba& c) { return 0.299f * c.r + 0.587f * c.g + 0.114
 
 // flat things lying on the floor (markings): they receive shadows and cast none
 bool floor_marking(const sim::VisualBody& b) {
-  return b.role == "floor" || b.role == "home" || b.role == "ioport" || (b.pos[2] + b.half[2] < 0.01 && b.pos[2] > -0.05);
+  return b.role == sim::BodyRole::floor || b.role == sim::BodyRole::home || b.role == sim::BodyRole::ioport || (b.pos[2] + b.half[2] < 0.01 && b.pos[2] > -0.05);
 }
 
 // the points whose flattened convex hull is a body's shadow (all shapes are convex), local frame
@@ -390,7 +390,7 @@ class OsMesaRenderer final : public Renderer::Impl {
   bool available() const override { return true; }
   std::string info() const override { return info_; }
 
-  Image render(const sim::SceneView& scene, const std::string& camera) override {
+  Image render(const sim::SceneView& scene, CameraView camera) override {
     // nothing drawn has changed since the last frame (a robot at rest, a pause): the last
     // read-back is still the picture; only the HUD (drawn by the caller) differs
     if (!rgba_.empty() && camera == last_camera_ && same_drawing(scene, last_scene_)) return flip(rgba_);
@@ -599,9 +599,9 @@ class OsMesaRenderer final : public Renderer::Impl {
       it.mesh = b.shape == sim::Shape::box ? MeshId::cube : b.shape == sim::Shape::cylinder ? MeshId::cylinder : MeshId::sphere;
       it.model = detail::translation(pos) * rot * detail::scaling({b.half[0], b.half[1], b.half[2]});
       it.color = b.color;
-      it.floor = b.role == "floor";
+      it.floor = b.role == sim::BodyRole::floor;
       it.features = b.emissive ? kEmissive : 0;
-      it.mark = it.mesh != MeshId::cylinder ? 0.0f : b.role == "wheel" ? 1.0f : 0.35f;
+      it.mark = it.mesh != MeshId::cylinder ? 0.0f : b.role == sim::BodyRole::wheel ? 1.0f : 0.35f;
       it.casts = !floor_marking(b) && !b.emissive && b.color.a > 0.5f;
       it.receives = floor_marking(b);
       it.depth = depth_of(pos);
@@ -912,7 +912,7 @@ class OsMesaRenderer final : public Renderer::Impl {
   std::vector<DrawItem> opaque_, translucent_, labels_items_;
   // what the last frame drew and with which camera (same_drawing ignores its HUD): rgba_ holds its pixels
   sim::SceneView last_scene_;
-  std::string last_camera_;
+  CameraView last_camera_ = CameraView::overview;
 };
 
 }  // namespace

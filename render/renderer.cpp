@@ -11,7 +11,7 @@ namespace {
 
 // the backend that draws nothing: a black image of the requested size
 struct NullRenderer final : Renderer::Impl {
-  Image render(const sim::SceneView&, const std::string&) override { return Image(opts.width, opts.height); }
+  Image render(const sim::SceneView&, CameraView) override { return Image(opts.width, opts.height); }
   bool available() const override { return false; }
   std::string info() const override { return "null renderer (no OpenGL)"; }
 };
@@ -20,15 +20,40 @@ void check_options(const RenderOptions& o) {
   if (o.width < 16 || o.height < 16 || o.width > 8192 || o.height > 8192)
     throw std::invalid_argument("render size " + std::to_string(o.width) + "x" + std::to_string(o.height) +
                                 " is out of range: width and height must be 16..8192");
-  if (!detail::known_camera(o.camera))
-    throw std::invalid_argument("unknown camera '" + o.camera + "': use overview, top or follow");
   if (o.samples != 1 && o.samples != 2 && o.samples != 4)
     throw std::invalid_argument("samples = " + std::to_string(o.samples) + ": use 1 (no anti-aliasing), 2 or 4");
-  if (o.backend != "auto" && o.backend != "osmesa" && o.backend != "null")
-    throw std::invalid_argument("unknown render backend '" + o.backend + "': use auto, osmesa or null");
 }
 
 }  // namespace
+
+const char* to_string(CameraView c) {
+  switch (c) {
+    case CameraView::overview: return "overview";
+    case CameraView::top: return "top";
+    case CameraView::follow: return "follow";
+  }
+  return "overview";
+}
+
+std::optional<CameraView> camera_from(std::string_view name) {
+  for (CameraView c : {CameraView::overview, CameraView::top, CameraView::follow})
+    if (name == to_string(c)) return c;
+  return std::nullopt;
+}
+
+CameraView parse_camera(const std::string& name) {
+  if (const auto c = camera_from(name)) return *c;
+  throw std::invalid_argument("unknown camera '" + name + "': use overview, top or follow");
+}
+
+const char* to_string(Backend b) {
+  switch (b) {
+    case Backend::automatic: return "auto";
+    case Backend::osmesa: return "osmesa";
+    case Backend::null: return "null";
+  }
+  return "auto";
+}
 
 Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Renderer::~Renderer() = default;
@@ -39,11 +64,11 @@ std::unique_ptr<Renderer> Renderer::create(const RenderOptions& opts) {
   check_options(opts);
   std::string why;
   std::unique_ptr<Impl> impl;
-  if (opts.backend != "null") impl = detail::make_osmesa(opts, &why);
-  if (!impl && opts.backend == "osmesa") throw std::invalid_argument("the OSMesa renderer cannot start: " + why);
+  if (opts.backend != Backend::null) impl = detail::make_osmesa(opts, &why);
+  if (!impl && opts.backend == Backend::osmesa) throw std::invalid_argument("the OSMesa renderer cannot start: " + why);
   if (!impl) {
     impl = std::make_unique<NullRenderer>();
-    impl->why_not = opts.backend == "null" ? "null backend requested" : why;
+    impl->why_not = opts.backend == Backend::null ? "null backend requested" : why;
   }
   impl->opts = opts;
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
@@ -51,15 +76,13 @@ std::unique_ptr<Renderer> Renderer::create(const RenderOptions& opts) {
 
 std::unique_ptr<Renderer> Renderer::create_null(const RenderOptions& opts) {
   RenderOptions o = opts;
-  o.backend = "null";
+  o.backend = Backend::null;
   return create(o);
 }
 
 Image Renderer::render(const sim::SceneView& scene) { return render(scene, impl_->opts.camera); }
 
-Image Renderer::render(const sim::SceneView& scene, const std::string& camera) {
-  if (!detail::known_camera(camera))
-    throw std::invalid_argument("unknown camera '" + camera + "': use overview, top or follow");
+Image Renderer::render(const sim::SceneView& scene, CameraView camera) {
   // the backend draws the scene; the HUD goes on top on the CPU (not on the null backend's blank)
   Image img = impl_->render(scene, camera);
   if (impl_->available() && impl_->opts.hud) draw_hud(img, scene.hud);

@@ -18,6 +18,7 @@
 #include <sstream>
 
 #include "qaksys/command.hpp"
+#include "render/renderer.hpp"
 #include "scenarios/batch.hpp"
 #include "scenarios/media.hpp"
 #include "scenarios/runner.hpp"
@@ -148,7 +149,7 @@ std::string qak_config(const ScenarioDef& sc, const std::string& system, const Q
     if (!hp) return "--sonar-to " + s + ": " + why;
     cfg.sonar_to.push_back(*hp);
   }
-  if (!qa.handling.empty()) cfg.handling = qa.handling == "commanded" ? qakenv::Handling::commanded : qakenv::Handling::automatic;
+  if (!qa.handling.empty()) cfg.handling = qakenv::handling_from(qa.handling).value_or(qakenv::Handling::automatic);
   return "";
 }
 // --- end of `run --system qak:` ---
@@ -203,13 +204,13 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   mo.video = video;
   mo.snapshots = snapshots;
   mo.fps = ma.fps;
-  mo.camera = ma.camera;
   if (!parse_size(ma.size, mo.width, mo.height)) {
     std::cerr << "cargotwin: invalid input: --size '" << ma.size << "' is not WxH (e.g. 1280x720)\n";
     return 2;
   }
   std::optional<Media> media;
   try {
+    mo.camera = render::parse_camera(ma.camera);
     media.emplace(mo);
   } catch (const std::invalid_argument& e) {
     std::cerr << "cargotwin: invalid input: " << e.what() << "\n";
@@ -285,7 +286,6 @@ int do_snapshot(const std::string& file, double at, const std::string& camera, c
   const ScenarioDef& sc = *loaded;
   SnapshotOptions so;
   so.at_s = at;
-  so.camera = camera;
   so.png = png;
   if (!parse_size(size, so.width, so.height)) {
     std::cerr << "cargotwin: invalid input: --size '" << size << "' is not WxH (e.g. 1280x720)\n";
@@ -295,6 +295,7 @@ int do_snapshot(const std::string& file, double at, const std::string& camera, c
   opt.seed = seed;
   SnapshotResult res;
   try {
+    so.camera = render::parse_camera(camera);
     res = snapshot(sc, so, opt);
   } catch (const std::invalid_argument& e) {
     std::cerr << "cargotwin: invalid input: " << e.what() << "\n";

@@ -66,9 +66,7 @@ std::string name_part(const sim::Message& m) {
 
 std::string caption_of(const sim::Message& m) { return m.id + "(" + payload_inside(m.payload) + ")"; }
 
-void check_view_options(const std::string& camera, int w, int h) {
-  if (camera != "overview" && camera != "top" && camera != "follow")
-    throw std::invalid_argument("unknown camera '" + camera + "': use overview, top or follow");
+void check_view_options(int w, int h) {
   if (w < 16 || h < 16 || w > 8192 || h > 8192)
     throw std::invalid_argument("image size " + std::to_string(w) + "x" + std::to_string(h) +
                                 " is outside 16x16..8192x8192: give --size WxH within it, e.g. 1280x720");
@@ -448,7 +446,7 @@ struct Media::Impl {
   void trajectory(const RunResult& r, std::vector<std::string>& written) {
     if (!last_scene || gl_failed) return;
     render::RenderOptions po = view_options(o.still_samples);
-    po.camera = "top";
+    po.camera = render::CameraView::top;
     po.hud = false;
     auto pr = render::Renderer::create(po);
     if (!pr->available()) {
@@ -553,7 +551,7 @@ struct Media::Impl {
 };
 
 Media::Media(MediaOptions o) {
-  check_view_options(o.camera, o.width, o.height);
+  check_view_options(o.width, o.height);
   if (o.fps < 1 || o.fps > 240) throw std::invalid_argument("--fps " + std::to_string(o.fps) + " is outside 1..240");
   if (o.still_samples != 1 && o.still_samples != 2 && o.still_samples != 4)
     throw std::invalid_argument("still_samples must be 1, 2 or 4");
@@ -648,7 +646,7 @@ double Media::failure_time() const { return impl_->fail_t; }
 const std::string& Media::failure_what() const { return impl_->fail_what; }
 
 SnapshotResult snapshot(const ScenarioDef& sc, const SnapshotOptions& so, RunOptions opt) {
-  check_view_options(so.camera, so.width, so.height);
+  check_view_options(so.width, so.height);
   if (!(so.at_s >= 0)) throw std::invalid_argument("--at must be a time >= 0 s");
   if (so.at_s > sc.duration_s)
     throw std::invalid_argument("--at " + fmt("%g", so.at_s) + " s is after the scenario's end (duration_s = " +

@@ -35,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "render/renderer.hpp"
 #include "scenarios/runner.hpp"
 
 namespace cargotwin::scenarios {
@@ -45,7 +46,7 @@ struct MediaOptions {
   bool snapshots = false;
   int fps = 30;                     // video frames per simulated second, 1..240
   int width = 1280, height = 720;   // px, 16..8192
-  std::string camera = "overview";  // overview | top | follow
+  render::CameraView camera = render::CameraView::overview;
   bool evidence = true;   // on failure: the last 10 s before the first failure, as PNGs / a clip
   // stills (snapshots, trajectory) are anti-aliased; video and evidence frames are not (3-4x cheaper)
   int still_samples = 2;                     // 1, 2 or 4
@@ -55,7 +56,7 @@ struct MediaOptions {
   double evidence_window_s = 10;             // s before the first failure
   std::size_t evidence_max_frames = 10000;   // memory bound of the kept SceneViews
   std::string ffmpeg = "ffmpeg";             // the encoder program (a name in PATH or a path)
-  std::string backend = "auto";              // render backend: auto | osmesa | null
+  render::Backend backend = render::Backend::automatic;
 };
 
 class Media {
@@ -92,11 +93,11 @@ double first_failure(const RunResult& r, std::string* what = nullptr);
 // end, when it ends before), renders that moment with the camera and writes a PNG.
 struct SnapshotOptions {
   double at_s = 0;
-  std::string camera = "overview";
+  render::CameraView camera = render::CameraView::overview;
   int width = 1280, height = 720;
   int samples = 2;
   std::string png;           // the file to write
-  std::string backend = "auto";
+  render::Backend backend = render::Backend::automatic;
 };
 struct SnapshotResult {
   bool ok = false;
@@ -104,8 +105,8 @@ struct SnapshotResult {
   std::string note;          // e.g. "the run ended (idle) at t=195.5 s, before t=300 s"
   std::string error;         // why not ok
 };
-// throws std::invalid_argument for bad options (at_s < 0 or after the scenario's duration, an
-// unknown camera, a bad size) and what run_scenario throws
+// throws std::invalid_argument for bad options (at_s < 0 or after the scenario's duration, a bad
+// size) and what run_scenario throws
 SnapshotResult snapshot(const ScenarioDef& sc, const SnapshotOptions& so, RunOptions opt = {});
 
 }  // namespace cargotwin::scenarios

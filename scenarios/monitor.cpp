@@ -110,7 +110,7 @@ bool Monitor::check(double t, bool first_step) {
     if (ks[i].present && places_[i].where == hold::ContainerPlace::in_slot) stored += ks[i].mass_kg;
   if (stored > max_load_kg_ + 1e-9) violate(t, "overload: the stored containers weigh more than MaxLoad");
   for (const auto& [slot, claim] : obs_.claims()) {
-    if (claim != SlotClaim::occupied) continue;
+    if (claim != sim::SlotStatus::occupied) continue;
     bool there = false;
     for (std::size_t i = 0; i < ks.size(); ++i)
       there = there || (ks[i].present && places_[i].where == hold::ContainerPlace::in_slot && places_[i].slot_name == slot);
@@ -130,7 +130,7 @@ void Monitor::after_physics_step(double t) {
     Contacts& c = shoved ? pushed_contacts_ : own_contacts_;
     if (c.steps == 0) {
       c.t = tr6(t);
-      c.what = hw_.last_contact_what();
+      c.what = hw_.last_contact().text();
     }
     c.steps += hw_.fixture_contacts() - contacts_seen_;
     contacts_seen_ = hw_.fixture_contacts();

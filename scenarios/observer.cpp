@@ -143,11 +143,13 @@ void Observer::on_message(const sim::Message& m) {
     const auto t = sim::parse_term(m.payload);
     if (!t || t->args.size() != 2) return;
     const std::string& slot = t->args[0];
-    const std::string& st = t->args[1];
-    claims_[slot] = st == "free" ? SlotClaim::free : st == "reserved" ? SlotClaim::reserved : st == "occupied" ? SlotClaim::occupied : SlotClaim::none;
+    // "full" is the layout's word, not a system's: like any other word it claims nothing
+    const auto st = sim::slot_status_from(t->args[1]);
+    if (st && *st != sim::SlotStatus::full) claims_[slot] = *st;
+    else claims_.erase(slot);
     for (const auto& s : L_.slots)
       if (s.name == slot && s.permanently_full) violations_.push_back({m.t, "slot5_assigned: " + slot + " (permanently full) changed: " + m.payload});
-    if (claims_[slot] == SlotClaim::free)
+    if (st == sim::SlotStatus::free)
       for (auto& r : reqs_)
         if (r.outcome == Outcome::pending && r.answered && r.slot == slot) fail(r, m.t);
   }
@@ -211,21 +213,22 @@ std::vector<sim::HudSlot> Observer::slots() const {
   std::vector<sim::HudSlot> out;
   for (const auto& s : L_.slots) {
     if (s.permanently_full) continue;
-    sim::HudSlot h{s.name, "free", 0, 0};
+    using sim::SlotStatus;
+    sim::HudSlot h{s.name, SlotStatus::free, 0, 0};
     for (const auto& k : hw_.containers()) {
       if (!k.present) continue;
       const auto pl = hw_.place(k);
-      if (pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) h = {s.name, "occupied", k.pid, k.mass_kg};
+      if (pl.where == hold::ContainerPlace::in_slot && pl.slot_name == s.name) h = {s.name, SlotStatus::occupied, k.pid, k.mass_kg};
     }
-    if (h.status == "free") {
-      if (const auto pid = reserved_pid(s.name)) h = {s.name, "reserved", *pid, weight_of_ ? weight_of_(*pid) : 0};
-      else if (auto it = claims_.find(s.name); it != claims_.end() && (it->second == SlotClaim::reserved || it->second == SlotClaim::occupied))
-        h.status = "reserved";
+    if (h.status == SlotStatus::free) {
+      if (const auto pid = reserved_pid(s.name)) h = {s.name, SlotStatus::reserved, *pid, weight_of_ ? weight_of_(*pid) : 0};
+      else if (auto it = claims_.find(s.name); it != claims_.end() && (it->second == SlotStatus::reserved || it->second == SlotStatus::occupied))
+        h.status = SlotStatus::reserved;
     }
     out.push_back(h);
   }
   for (const auto& s : L_.slots)
-    if (s.permanently_full) out.push_back({s.name, "full", 0, 0});
+    if (s.permanently_full) out.push_back({s.name, sim::SlotStatus::full, 0, 0});
   return out;
 }
 

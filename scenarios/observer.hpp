@@ -41,8 +41,6 @@ enum class FailCause { path_blocked_to_ioport, path_blocked_to_slot, turn_failed
                        no_container_at_ioport, release_failed, robot_loaded, not_stored };
 const char* to_string(FailCause c);
 
-// what the system last said about a slot (slot_changed), if anything
-enum class SlotClaim { none, free, reserved, occupied };
 
 class Observer {
  public:
@@ -59,7 +57,9 @@ class Observer {
   // the PID deliver_container uses by default: the accepted request still waiting, else the oldest
   // pending one; 0 when none
   int pid_to_deliver() const;
-  const std::map<std::string, SlotClaim>& claims() const { return claims_; }
+  // what the system last said about each slot (slot_changed(S, free|reserved|occupied)); a slot
+  // it said nothing (or something else) about is not in the map
+  const std::map<std::string, sim::SlotStatus>& claims() const { return claims_; }
   std::optional<int> reserved_pid(const std::string& slot) const;
   std::vector<sim::HudSlot> slots() const;
   double load_kg() const;  // physical: the stored containers' mass
@@ -84,7 +84,7 @@ class Observer {
   const hold::HoldWorld& hw_;
   std::function<double(int)> weight_of_;
   std::vector<Req> reqs_;
-  std::map<std::string, SlotClaim> claims_;
+  std::map<std::string, sim::SlotStatus> claims_;
   std::vector<InvariantViolation> violations_;
   bool stopped_ = false;                 // between an alarm and its resume
   std::optional<robot::GridCell> move_target_;  // of the latest moverobot

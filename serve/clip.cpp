@@ -41,11 +41,11 @@ std::string scene_line(const sim::SceneView& s) {
   json b = json::array();
   for (const auto& v : s.bodies)
     b.push_back({{"shape", static_cast<int>(v.shape)}, {"half", v.half}, {"pos", v.pos}, {"quat", v.quat}, {"color", rgba(v.color)},
-                 {"label", v.label}, {"role", v.role}, {"emissive", v.emissive}});
+                 {"label", v.label}, {"role", to_string(v.role)}, {"emissive", v.emissive}});
   json beams = json::array();
   for (const auto& v : s.beams) beams.push_back({{"from", v.from}, {"to", v.to}, {"color", rgba(v.color)}});
   json slots = json::array();
-  for (const auto& v : s.hud.slots) slots.push_back({{"name", v.name}, {"status", v.status}, {"pid", v.pid}, {"weight_kg", v.weight_kg}});
+  for (const auto& v : s.hud.slots) slots.push_back({{"name", v.name}, {"status", to_string(v.status)}, {"pid", v.pid}, {"weight_kg", v.weight_kg}});
   const auto& h = s.hud;
   json hud{{"t", h.t}, {"scenario", h.scenario}, {"load_kg", h.load_kg}, {"max_load_kg", h.max_load_kg}, {"slots", slots},
            {"led_on", h.led_on}, {"sonar_cm", h.sonar_cm}, {"sonar_valid", h.sonar_valid}, {"dfree_cm", h.dfree_cm},
@@ -72,7 +72,9 @@ sim::SceneView scene_from_json(const json& j) {
     b.quat = get<std::array<double, 4>>(v, "quat");
     b.color = rgba_of(v, "color");
     b.label = get<std::string>(v, "label");
-    b.role = get<std::string>(v, "role");
+    const auto role = sim::body_role_from(get<std::string>(v, "role"));
+    if (!role) throw std::invalid_argument("\"role\" is none of the body roles (floor, wall, block, slot, ...)");
+    b.role = *role;
     b.emissive = get<bool>(v, "emissive");
     s.bodies.push_back(std::move(b));
   }
@@ -86,8 +88,11 @@ sim::SceneView scene_from_json(const json& j) {
   s.hud.scenario = get<std::string>(h, "scenario");
   s.hud.load_kg = get<double>(h, "load_kg");
   s.hud.max_load_kg = get<double>(h, "max_load_kg");
-  for (const auto& v : at(h, "slots"))
-    s.hud.slots.push_back({get<std::string>(v, "name"), get<std::string>(v, "status"), get<int>(v, "pid"), get<double>(v, "weight_kg")});
+  for (const auto& v : at(h, "slots")) {
+    const auto status = sim::slot_status_from(get<std::string>(v, "status"));
+    if (!status) throw std::invalid_argument("\"status\" is none of free, reserved, occupied, full");
+    s.hud.slots.push_back({get<std::string>(v, "name"), *status, get<int>(v, "pid"), get<double>(v, "weight_kg")});
+  }
   s.hud.led_on = get<bool>(h, "led_on");
   s.hud.sonar_cm = get<double>(h, "sonar_cm");
   s.hud.sonar_valid = get<bool>(h, "sonar_valid");
@@ -108,7 +113,7 @@ int render_clip(const std::string& scenes_path, const std::string& mp4_path, con
   render::RenderOptions ro;
   ro.width = f.width;
   ro.height = f.height;
-  ro.camera = "overview";
+  ro.camera = render::CameraView::overview;
   ro.shadows = false;
   const auto renderer = render::Renderer::create(ro);
   if (!renderer->available()) {

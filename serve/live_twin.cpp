@@ -60,7 +60,7 @@ LiveTwin::LiveTwin(scenarios::ScenarioDef sc, LiveOptions opt) : sc_(std::move(s
   sc_.duration_s = std::max(sc_.duration_s, 1e6);
   sc_.expect.clear();
   speed_ = opt_.speed;
-  whatifs_ = std::make_unique<WhatIfs>("out/whatif/" + sc_.name, opt_.render_backend == "null" ? "" : opt_.clip_program);
+  whatifs_ = std::make_unique<WhatIfs>("out/whatif/" + sc_.name, opt_.render_backend == render::Backend::null ? "" : opt_.clip_program);
   const std::string dir = opt_.out_dir.empty() ? "out/serve/" + sc_.name : opt_.out_dir;
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -196,7 +196,7 @@ json LiveTwin::state(bool full) const {
   // what the twin sees: the physical hold, the replies and the system's slot_changed events
   json slots = json::array();
   for (const auto& s : obs.slots())
-    slots.push_back({{"name", s.name}, {"status", s.status}, {"pid", s.pid ? json(s.pid) : json(nullptr)},
+    slots.push_back({{"name", s.name}, {"status", to_string(s.status)}, {"pid", s.pid ? json(s.pid) : json(nullptr)},
                      {"weight_kg", s.pid ? json(s.weight_kg) : json(nullptr)}});
   j["slots"] = slots;
   j["load_kg"] = r3(obs.load_kg());
@@ -407,7 +407,7 @@ void LiveTwin::loop() {
       next_publish = after + std::chrono::duration_cast<clock_type::duration>(std::chrono::duration<double>(opt_.publish_s));
     }
     // a frame when the hold may have changed (paused and untouched: the last one stands)
-    if (opt_.camera_fps > 0 && after >= next_frame && opt_.render_backend != "null" && (frame_due_ || run_->time() != frame_t_)) {
+    if (opt_.camera_fps > 0 && after >= next_frame && opt_.render_backend != render::Backend::null && (frame_due_ || run_->time() != frame_t_)) {
       frame_t_ = run_->time();
       frame_due_ = false;
       try {

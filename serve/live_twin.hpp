@@ -36,6 +36,7 @@
 #include <array>
 #include <vector>
 
+#include "render/renderer.hpp"
 #include "scenarios/runner.hpp"
 #include "serve/api.hpp"
 
@@ -46,8 +47,8 @@ struct LiveOptions {
   double publish_s = 0.1;     // wall seconds between updates
   double camera_fps = 4;      // camera frames per wall second (0 = none)
   int camera_width = 640, camera_height = 360;
-  std::string camera = "overview";
-  std::string render_backend = "auto";  // "null": no camera
+  render::CameraView camera = render::CameraView::overview;
+  render::Backend render_backend = render::Backend::automatic;  // null: no camera
   std::string system_path;              // a cargo-level plug-in; "" = the built-in cargo logic
   std::string out_dir;                  // the session's folder (log.jsonl); "" = out/serve/<scenario>
   std::string clip_program;             // renders the what-ifs' clips (serve/clip.hpp); "" = no clips

@@ -252,9 +252,8 @@ int serve_main(const ServeOptions& o) {
   }
   LiveOptions lo;
   lo.speed = o.speed;
-  lo.camera = o.camera;
   lo.camera_fps = o.no_camera ? 0 : o.camera_fps;
-  if (o.no_camera) lo.render_backend = "null";
+  if (o.no_camera) lo.render_backend = render::Backend::null;
   if (!parse_size(o.size, lo.camera_width, lo.camera_height)) {
     std::cerr << "cargotwin: invalid input: --size '" << o.size << "'; allowed: WxH from 16x16 to 1920x1080\n";
     return 2;
@@ -263,7 +262,9 @@ int serve_main(const ServeOptions& o) {
     std::cerr << "cargotwin: invalid input: --camera-fps " << o.camera_fps << "; allowed: (0, 30]\n";
     return 2;
   }
-  if (o.camera != "overview" && o.camera != "top" && o.camera != "follow") {
+  if (const auto cam = render::camera_from(o.camera)) {
+    lo.camera = *cam;
+  } else {
     std::cerr << "cargotwin: invalid input: --camera '" << o.camera << "'; allowed: overview, top, follow\n";
     return 2;
   }

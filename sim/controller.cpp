@@ -22,6 +22,17 @@ const char* to_string(GripperState s) {
   return "empty";
 }
 
+const char* to_string(GripperFault f) {
+  switch (f) {
+    case GripperFault::none: return "";
+    case GripperFault::no_container_in_reach: return "no_container_in_reach";
+    case GripperFault::jammed_taking: return "jammed_taking";
+    case GripperFault::jammed_releasing: return "jammed_releasing";
+    case GripperFault::nothing_to_release: return "nothing_to_release";
+  }
+  return "";
+}
+
 namespace {
 std::map<std::string, ControllerFactory>& registry() {
   static std::map<std::string, ControllerFactory> r;
@@ -103,7 +114,7 @@ class LibraryController final : public Controller, public Actor {
       cv.sonar_valid = v.sonar_valid ? 1 : 0;
       cv.sonar_cm = v.sonar_cm;
       cv.gripper = static_cast<ct_gripper_state>(v.gripper);
-      cv.gripper_detail = v.gripper_detail.c_str();
+      cv.gripper_detail = to_string(v.gripper_fault);
       ct_commands_v2 cc{};
       cc.size = sizeof cc;
       cc.wheel_left_rad_s = out.wheel_left_rad_s;

@@ -22,6 +22,10 @@ namespace cargotwin::sim {
 enum class GripperState { empty, taking, holding, releasing, failed };
 enum class GripperCommand { none, take, release };
 const char* to_string(GripperState s);
+// why the clamp failed (SensorView::gripper_fault), spelled as the gripper's fail(CAUSE) replies
+// and the C view's gripper_detail ("" for none)
+enum class GripperFault { none, no_container_in_reach, jammed_taking, jammed_releasing, nothing_to_release };
+const char* to_string(GripperFault f);
 
 // What the robot's and the hold's sensors report at one controller tick. Never ground truth:
 // encoders are quantised, the localisation fix is noisy and arrives at its own rate, the sonar
@@ -43,7 +47,7 @@ struct SensorView {
   bool sonar_valid = true;           // false: the sensor sent nothing this period (silent)
   double sonar_cm = 0;
   GripperState gripper = GripperState::empty;
-  std::string gripper_detail;        // failure cause when failed
+  GripperFault gripper_fault = GripperFault::none;  // the cause when failed
 };
 
 struct Commands {

@@ -9,10 +9,10 @@ namespace {
 constexpr double pi = std::numbers::pi;
 }
 
-std::string target_name(const hold::LayoutDef& L, const std::string& what, double x, double y) {
-  if (what.rfind("slot.", 0) == 0) return what.substr(5);
-  if (what.rfind("slot_full.", 0) == 0) return what.substr(10);
-  if (what == "ioport" || what == "sonar" || what.rfind("block.", 0) == 0) return what;
+std::string target_name(const hold::LayoutDef& L, const hold::FixtureContact& what, double x, double y) {
+  using sim::BodyRole;
+  if (what.role == BodyRole::slot || what.role == BodyRole::slot_full) return what.slot;
+  if (what.role == BodyRole::ioport || what.role == BodyRole::sonar || what.crate) return what.text();
   // a wall or a map block: the side of the robot's cell that is closest to the robot
   const double c = L.cell_m;
   const int cx = static_cast<int>(std::floor(x / c)), cy = static_cast<int>(std::floor(y / c));
@@ -31,11 +31,11 @@ std::string target_name(const hold::LayoutDef& L, const std::string& what, doubl
     if (L.free(n)) continue;  // nothing to touch on that side
     if (!best || s.gap < best->gap) best = &s;
   }
-  if (!best) return what == "wall" ? "wall" : "obstacle";
+  if (!best) return what.role == BodyRole::wall ? "wall" : "obstacle";
   const robot::GridCell n{cx + best->dx, cy + best->dy};
   // beyond the grid, or a block of the boundary rows and columns (the hold's wall row): a wall
   const bool boundary = !L.inside(n) || n.x == 0 || n.y == 0 || n.x == L.cols - 1 || n.y == L.rows - 1;
-  if (what == "wall" || boundary) return best->name;
+  if (what.role == BodyRole::wall || boundary) return best->name;
   return "obstacle";
 }
 
@@ -47,7 +47,7 @@ std::optional<std::string> HoldEnvironment::new_contact() {
   if (n == contacts_seen_) return std::nullopt;
   contacts_seen_ = n;
   const auto tr = w_.robot().truth();
-  return target_name(w_.layout(), w_.last_contact_what(), tr.x_m, tr.y_m);
+  return target_name(w_.layout(), w_.last_contact(), tr.x_m, tr.y_m);
 }
 
 void HoldEnvironment::step(const sim::SensorView& v, bool robot_idle, sim::Commands& out, sim::Bus& bus) {

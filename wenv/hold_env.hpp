@@ -17,8 +17,9 @@
 
 namespace cargotwin::wenv {
 
-// the WEnv name of a fixture contact ("wall", "slot.SLOT1", "block", ...) seen with the robot at (x, y)
-std::string target_name(const hold::LayoutDef& L, const std::string& what, double x_m, double y_m);
+// the WEnv name of a fixture contact seen with the robot at (x, y): a slot's name, ioport, sonar, a
+// crate's "block.X_Y", the side of a wall (wallUp ...), else obstacle
+std::string target_name(const hold::LayoutDef& L, const hold::FixtureContact& what, double x_m, double y_m);
 
 class HoldEnvironment final : public Environment {
  public:

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "render/image.hpp"
+#include "render/renderer.hpp"
 #include "sim/scene.hpp"
 
 namespace cargotwin::render::detail {
@@ -61,9 +62,8 @@ struct Camera {
   bool perspective = true;
 };
 // the named camera for a width x height image whose left `region_w` pixels are the scene area
-// (the rest is under the HUD sidebar). Throws std::invalid_argument for an unknown name.
-Camera make_camera(const sim::SceneView& scene, const std::string& name, int width, int height, int region_w);
+// (the rest is under the HUD sidebar)
+Camera make_camera(const sim::SceneView& scene, CameraView view, int width, int height, int region_w);
 PlanTransform top_plan(const sim::SceneView& scene, int width, int height, int region_w);
-bool known_camera(const std::string& name);
 
 }  // namespace cargotwin::render::detail

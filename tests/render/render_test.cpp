@@ -27,7 +27,7 @@ std::unique_ptr<Renderer> make(int w, int h, const std::string& camera, bool hud
   o.samples = samples;
   o.width = w;
   o.height = h;
-  o.camera = camera;
+  o.camera = parse_camera(camera);
   o.hud = hud;
   return Renderer::create(o);
 }
@@ -151,7 +151,7 @@ TEST_CASE("the same scene renders to the same bytes", "[render]") {
   RenderOptions o;
   o.width = 320;
   o.height = 240;
-  o.camera = "overview";
+  o.camera = CameraView::overview;
   auto r1 = Renderer::create(o);
   if (!gl_or_warn(*r1)) return;
   const sim::SceneView s = test::tf25_scene();
@@ -173,7 +173,7 @@ TEST_CASE("the same scene renders to the same bytes", "[render]") {
   CHECK(r2->render(moved) == m1);
   CHECK(r2->render(moved) == m1);
   CHECK(r2->render(s) == a);
-  CHECK(r2->render(s, "top") != a);  // another camera is drawn anew
+  CHECK(r2->render(s, CameraView::top) != a);  // another camera is drawn anew
   // the PNG files written twice are byte-identical
   const std::string d = sample_dir();
   REQUIRE(write_png(a, d + "/det-a.png"));
@@ -232,7 +232,7 @@ TEST_CASE("degenerate scenes render without trouble", "[render]") {
   auto r = make(160, 120, "overview", true);
   if (!gl_or_warn(*r)) return;
   for (const char* cam : {"overview", "top", "follow"}) {
-    const Image empty = r->render(sim::SceneView{}, cam);  // no hold, no bodies
+    const Image empty = r->render(sim::SceneView{}, parse_camera(cam));  // no hold, no bodies
     CHECK(empty.width == 160);
     CHECK(empty.rgb.size() == 160u * 120u * 3u);
   }
@@ -305,7 +305,7 @@ TEST_CASE("a libOSMesa that cannot be loaded gives the null backend, with the li
     CHECK_THAT(r->why_not(), Catch::Contains("No such file"));  // dlerror()'s own words
     CHECK(r->render(test::tf25_scene()) == Image(64, 48));
     RenderOptions named = o;
-    named.backend = "osmesa";
+    named.backend = Backend::osmesa;
     CHECK_THROWS_WITH(Renderer::create(named),
                       Catch::StartsWith("the OSMesa renderer cannot start: OpenGL: cannot load libcargotwin-no-such-osmesa.so.8"));
   }
@@ -316,17 +316,19 @@ TEST_CASE("a libOSMesa that cannot be loaded gives the null backend, with the li
 }
 
 TEST_CASE("bad render options are refused with the fix in the message", "[render]") {
+  // a camera is named by the user (--camera): the name is checked where it becomes a CameraView
+  CHECK_THROWS_WITH(parse_camera("birdseye"), Catch::Contains("use overview, top or follow"));
+  CHECK(parse_camera("follow") == CameraView::follow);
+  for (CameraView c : {CameraView::overview, CameraView::top, CameraView::follow}) CHECK(camera_from(to_string(c)) == c);
   RenderOptions o;
-  o.camera = "birdseye";
-  CHECK_THROWS_WITH(Renderer::create(o), Catch::Contains("use overview, top or follow"));
-  o = {};
   o.width = 4;
   CHECK_THROWS_WITH(Renderer::create(o), Catch::Contains("16..8192"));
   o = {};
   o.samples = 3;
   CHECK_THROWS_WITH(Renderer::create(o), Catch::Contains("samples"));
   auto r = Renderer::create_null();
-  CHECK_THROWS_WITH(r->render(test::tf25_scene(), "side"), Catch::Contains("unknown camera 'side'"));
+  CHECK_THROWS_WITH(parse_camera("side"), Catch::Contains("unknown camera 'side'"));
+  CHECK(r->render(test::tf25_scene(), CameraView::top).width == r->options().width);
 }
 
 TEST_CASE("sample pictures of the tf25-like scene", "[render][sample]") {
@@ -335,7 +337,7 @@ TEST_CASE("sample pictures of the tf25-like scene", "[render][sample]") {
   const std::string d = sample_dir();
   const sim::SceneView s = test::tf25_scene();  // robot at (0, 0)
   for (const char* cam : {"overview", "top", "follow"}) {
-    const Image img = r->render(s, cam);
+    const Image img = r->render(s, parse_camera(cam));
     std::string err;
     CHECK(write_png(img, d + "/tf25-" + cam + ".png", &err));
     CHECK(err.empty());

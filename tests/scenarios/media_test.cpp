@@ -112,7 +112,7 @@ bool slot_occupied(render::Rgb8 c) { return c.b > c.r + 50 && c.b > c.g + 15; }
 std::array<double, 2> slot_centre(const sim::SceneView& s, const std::string& name) {
   const sim::VisualBody* bed = nullptr;
   for (const auto& b : s.bodies)
-    if (b.role == "slot" && b.label == name && (!bed || b.half[0] * b.half[1] > bed->half[0] * bed->half[1])) bed = &b;
+    if (b.role == sim::BodyRole::slot && b.label == name && (!bed || b.half[0] * b.half[1] > bed->half[0] * bed->half[1])) bed = &b;
   REQUIRE(bed);
   return {bed->pos[0], bed->pos[1]};
 }
@@ -190,7 +190,7 @@ TEST_CASE("top-camera snapshots show the robot where it is and SLOT1 coloured by
   const ScenarioDef sc = scenario(k_one_load);
   MediaOptions mo;
   mo.snapshots = true;
-  mo.camera = "top";
+  mo.camera = render::CameraView::top;
   mo.width = 800;
   mo.height = 450;
   mo.out_dir = fresh_dir("pixels").string();
@@ -201,7 +201,7 @@ TEST_CASE("top-camera snapshots show the robot where it is and SLOT1 coloured by
   render::RenderOptions ro;
   ro.width = mo.width;
   ro.height = mo.height;
-  ro.camera = "top";  // the HUD is on, as in the snapshots
+  ro.camera = render::CameraView::top;  // the HUD is on, as in the snapshots
   auto picture = [&](const std::string& caption) -> std::pair<const Shot*, render::Image> {
     for (std::size_t i = 0; i < r.shots.size(); ++i)
       if (r.shots[i].caption == caption) return {&r.shots[i], load_png(fs::path(mo.out_dir) / r.written[i])};
@@ -390,14 +390,14 @@ TEST_CASE("snapshot renders the moment asked for, and refuses times outside the 
   SnapshotOptions so;
   so.width = 320;
   so.height = 180;
-  so.camera = "top";
+  so.camera = render::CameraView::top;
   so.png = (fresh_dir("snapshot") / "at10.png").string();
   so.at_s = 100;
   CHECK_THROWS_AS(snapshot(sc, so), std::invalid_argument);
   so.at_s = 10;
-  so.camera = "side";
+  so.width = 8;  // below 16x16
   CHECK_THROWS_AS(snapshot(sc, so), std::invalid_argument);
-  so.camera = "top";
+  so.width = 320;
   if (!gl_or_warn()) return;
   const SnapshotResult res = snapshot(sc, so);
   INFO(res.error);

@@ -73,7 +73,7 @@ struct LiveServer {
     serve::LiveOptions lo;
     lo.speed = speed;
     lo.camera_fps = 0;
-    lo.render_backend = "null";
+    lo.render_backend = render::Backend::null;
     return lo;
   }
   explicit LiveServer(double speed) : twin(sc, options(speed)) {

@@ -11,15 +11,20 @@ using namespace cargotwin;
 
 TEST_CASE("target names: the walls by side, slots by name", "[wenv]") {
   const auto L = hold::builtin_layout("tf25");
-  CHECK(wenv::target_name(L, "wall", 0.25, 0.21) == "wallUp");
-  CHECK(wenv::target_name(L, "wall", 0.21, 0.30) == "wallLeft");
-  CHECK(wenv::target_name(L, "wall", 3.29, 1.25) == "wallRight");
+  using sim::BodyRole;
+  CHECK(wenv::target_name(L, {BodyRole::wall, "", std::nullopt}, 0.25, 0.21) == "wallUp");
+  CHECK(wenv::target_name(L, {BodyRole::wall, "", std::nullopt}, 0.21, 0.30) == "wallLeft");
+  CHECK(wenv::target_name(L, {BodyRole::wall, "", std::nullopt}, 3.29, 1.25) == "wallRight");
   // tf25's bottom row is a row of blocks (and the IOPort): the hold's lower wall
-  CHECK(wenv::target_name(L, "block", 1.25, 2.29) == "wallDown");
-  CHECK(wenv::target_name(L, "slot.SLOT1", 0.75, 0.75) == "SLOT1");
-  CHECK(wenv::target_name(L, "slot_full.SLOT5", 2.25, 1.25) == "SLOT5");
-  CHECK(wenv::target_name(L, "ioport", 0.25, 2.29) == "ioport");
-  CHECK(wenv::target_name(L, "block.3_0", 1.29, 0.25) == "block.3_0");
+  CHECK(wenv::target_name(L, {BodyRole::block, "", std::nullopt}, 1.25, 2.29) == "wallDown");
+  CHECK(wenv::target_name(L, {BodyRole::slot, "SLOT1", std::nullopt}, 0.75, 0.75) == "SLOT1");
+  CHECK(wenv::target_name(L, {BodyRole::slot_full, "SLOT5", std::nullopt}, 2.25, 1.25) == "SLOT5");
+  CHECK(wenv::target_name(L, {BodyRole::ioport, "", std::nullopt}, 0.25, 2.29) == "ioport");
+  CHECK(wenv::target_name(L, {BodyRole::block, "", robot::GridCell{3, 0}}, 1.29, 0.25) == "block.3_0");
+  // the report's words for them
+  CHECK(hold::FixtureContact{BodyRole::slot, "SLOT1", std::nullopt}.text() == "slot.SLOT1");
+  CHECK(hold::FixtureContact{BodyRole::block, "", robot::GridCell{3, 0}}.text() == "block.3_0");
+  CHECK(hold::FixtureContact{BodyRole::wall, "", std::nullopt}.text() == "wall");
 }
 
 TEST_CASE("auto handling: at rest at the IOPort's pick-up pose with a container there, the clamp takes it", "[wenv]") {
