@@ -285,11 +285,7 @@ bool BasicRobot24::dispatch_now(const QakMsg& m, std::uint64_t conn, Output& out
       return true;
     }
     const std::string d = arg_name(p, 0);
-    std::optional<Dir> dir;
-    if (d == "up") dir = Dir::up;
-    else if (d == "down") dir = Dir::down;
-    else if (d == "left") dir = Dir::left;
-    else if (d == "right") dir = Dir::right;
+    const std::optional<Dir> dir = sim::dir_from_string(d);  // the one spelling of the headings
     if (!p.is("dir", 1) || !dir) {
       note(out, conn, NoteKind::bad_payload, "setdirection's payload is " + print(p) + "; expected dir(D), D one of up down left right");
       return true;
