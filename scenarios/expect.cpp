@@ -207,26 +207,63 @@ ExpectationResult check_message(const MessageExpect& x, const RunRecord& run) {
   return res;
 }
 
+// "the end of f1" / "2 s after the start of f1"
+std::string mark_text(const ActionMark& m) {
+  const std::string edge = std::string(m.end ? "the end" : "the start") + " of " + m.action;
+  return m.offset_s > 0 ? num(m.offset_s) + " s after " + edge : edge;
+}
+
 ExpectationResult check_halts(const HaltExpect& x, const RunRecord& run) {
   ExpectationResult res;
   const auto& samples = run.samples;
+  // the windows to check: (opens at, its label, closes at, its label)
+  struct Window {
+    double t_open, t_close;
+    std::string open, close;
+  };
+  std::vector<Window> windows;
+  const bool by_mark = !x.after_action.empty();
+  auto mark_fired = [&](const ActionMark& m) -> std::optional<double> {
+    const auto it = run.action_times.find(m.action);
+    if (it == run.action_times.end()) return std::nullopt;
+    return m.time(it->second);
+  };
+  const std::string until_label = !x.until_action.empty() ? mark_text(x.until_action) : x.until.empty() ? "the end of the run" : x.until;
+  // where a window that opens at t (log position i when a message opened it) closes
+  auto close_of = [&](double t, std::size_t from) -> std::pair<double, std::string> {
+    if (!x.until_action.empty()) {
+      const auto tu = mark_fired(x.until_action);
+      if (tu && *tu >= t) return {*tu, mark_text(x.until_action) + " at " + at(*tu)};
+      return {k_inf, "the end of the run (" + mark_text(x.until_action) + (tu ? " came before" : " never came") + ")"};
+    }
+    if (!x.until.empty())
+      for (std::size_t k = from; k < run.log.size(); ++k)
+        if (run.log[k].id == x.until && run.log[k].t >= t) return {run.log[k].t, x.until + " at " + at(run.log[k].t)};
+    return {k_inf, "the end of the run"};
+  };
+  if (by_mark) {
+    const auto t = mark_fired(x.after_action);
+    if (!t) {
+      res.t_fail = run.sim_time_s;
+      res.detail = "action " + x.after_action.action + " never fired, so there is no halt after " + mark_text(x.after_action) + " to check";
+      return res;
+    }
+    auto [tc, cl] = close_of(*t, 0);
+    windows.push_back({*t, tc, mark_text(x.after_action) + " at " + at(*t), cl});
+  } else {
+    for (std::size_t i = 0; i < run.log.size(); ++i) {
+      if (run.log[i].id != x.after) continue;
+      auto [tc, cl] = close_of(run.log[i].t, i + 1);
+      windows.push_back({run.log[i].t, tc, x.after + " at " + at(run.log[i].t), cl});
+    }
+  }
   std::vector<double> occurrences;
   double worst_latency = 0;
-  for (std::size_t i = 0; i < run.log.size(); ++i) {
-    const auto& m = run.log[i];
-    if (m.id != x.after) continue;
-    const double t_m = m.t;
+  for (const auto& w : windows) {
+    const double t_m = w.t_open, t_until = w.t_close;
     occurrences.push_back(t_m);
-    // the next M2 after this M (by log order), or the end of the run
-    double t_until = k_inf;
-    if (!x.until.empty())
-      for (std::size_t k = i + 1; k < run.log.size(); ++k)
-        if (run.log[k].id == x.until) {
-          t_until = run.log[k].t;
-          break;
-        }
     const double deadline = t_m + x.within_s;
-    const std::string occ = x.after + " at " + at(t_m);
+    const std::string& occ = w.open;
 
     // the first still sample within the deadline
     std::size_t halt = samples.size();
@@ -253,25 +290,44 @@ ExpectationResult check_halts(const HaltExpect& x, const RunRecord& run) {
     }
     const double t_halt = samples[halt].t;
     if (t_halt >= t_until) continue;
-    worst_latency = std::max(worst_latency, t_halt - t_m);
-    // it must stay still until M2
-    for (std::size_t k = halt; k < samples.size() && samples[k].t < t_until; ++k) {
+    // it must be at rest from some time within the deadline until M2: a pause that comes before the
+    // deadline and ends in more driving (a turn's end, a stop between two moves) is not the halt
+    std::size_t first_move = samples.size(), last_move = samples.size();
+    for (std::size_t k = halt; k < samples.size() && samples[k].t < t_until; ++k)
       if (std::fabs(samples[k].v_mps) >= halt_speed_mps) {
-        res.t_fail = samples[k].t;
-        res.detail = "after " + occ + " the robot halted at " + at(t_halt) + " but moved again at " + at(samples[k].t) +
-                     " (|v| = " + num(std::fabs(samples[k].v_mps)) + " m/s) before " +
-                     (std::isfinite(t_until) ? x.until + " at " + at(t_until) : std::string("the end of the run"));
-        return res;
+        if (first_move == samples.size()) first_move = k;
+        last_move = k;
       }
+    if (first_move == samples.size()) {
+      worst_latency = std::max(worst_latency, t_halt - t_m);
+      continue;
     }
+    const std::size_t settled = last_move + 1;
+    if (settled < samples.size() && samples[settled].t <= deadline && samples[settled].t < t_until) {
+      worst_latency = std::max(worst_latency, samples[settled].t - t_m);
+      continue;
+    }
+    // the first motion after the first halt, or, when the robot moved again after the deadline,
+    // that motion is what broke it
+    std::size_t broke = first_move;
+    for (std::size_t k = first_move; k <= last_move; ++k)
+      if (samples[k].t > deadline && std::fabs(samples[k].v_mps) >= halt_speed_mps) {
+        broke = k;
+        break;
+      }
+    res.t_fail = samples[broke].t;
+    res.detail = "after " + occ + " the robot halted at " + at(t_halt) + " but moved again at " + at(samples[broke].t) + " (|v| = " +
+                 num(std::fabs(samples[broke].v_mps)) + " m/s) before " + w.close;
+    return res;
   }
   res.passed = true;
   if (occurrences.empty()) {
     res.detail = x.after + " was never logged: nothing to check";
+  } else if (by_mark) {
+    res.detail = "halted within " + num(worst_latency) + " s of " + windows[0].open + " and stayed still until " + windows[0].close;
   } else {
     res.detail = "halted within " + num(worst_latency) + " s of each of " + plural(occurrences.size(), x.after) + " (" +
-                 times(occurrences) + ") and stayed still until " +
-                 (x.until.empty() ? std::string("the end of the run") : x.until);
+                 times(occurrences) + ") and stayed still until " + (x.until.empty() && x.until_action.empty() ? std::string("the end of the run") : until_label);
   }
   return res;
 }
@@ -350,8 +406,11 @@ std::string describe(const ExpectDef& e) {
     }
     case ExpectKind::robot_halts: {
       const auto& h = e.halts;
-      return "robot halts within " + num(h.within_s) + " s after each " + h.after + " until " +
-             (h.until.empty() ? std::string("the end of the run") : "the next " + h.until);
+      const std::string until = !h.until_action.empty() ? mark_text(h.until_action)
+                                : h.until.empty()       ? std::string("the end of the run")
+                                                        : "the next " + h.until;
+      if (!h.after_action.empty()) return "robot halts within " + num(h.within_s) + " s after " + mark_text(h.after_action) + " until " + until;
+      return "robot halts within " + num(h.within_s) + " s after each " + h.after + " until " + until;
     }
     case ExpectKind::final_state: {
       const auto& f = e.final;

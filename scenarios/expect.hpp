@@ -12,9 +12,13 @@
 //                     time the `after` action fired, up to within_s later); count / min_count /
 //                     max_count, or at least one when no count is given. An `after` action that never
 //                     fired fails the expectation.
-//          robot_halts - for every logged M: some sample within within_s has chassis |v| < 0.01 m/s,
-//                     and every sample from then until the next M2 (or the run's end) stays below.
-//                     If M2 comes before the robot had to be still, that occurrence holds.
+//          robot_halts - for every logged M: from some sample within within_s on, every sample up
+//                     to the next M2 (or the run's end) has chassis |v| < 0.01 m/s (a pause that
+//                     ends in more driving before the deadline, as at a turn's end, is not the halt).
+//                     If M2 comes before the robot had to be still, that occurrence holds. With a
+//                     timeline mark instead of M (an action's start or end + offset_s): one window
+//                     from that time, and it fails when the action never fired; a mark as until
+//                     closes every window at its time (the run's end when it never came).
 //          final    - slots, load_kg (±0.001 kg), led, robot_cell, each only when given.
 // fails  : never throws for any record; a missing piece of the record fails the expectation, saying so.
 #include <string>

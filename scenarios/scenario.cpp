@@ -608,14 +608,56 @@ struct ScenarioParser : Checker {
     }
   }
 
+  // robot_halts' after / until: a message id, or a mark of the timeline {"action": ID, "at": "start" |
+  // "end", "offset_s": D} (the only form that works with any system: actions cross no wire)
+  void halt_mark(const json& v, const std::string& ptr, std::string& message, ActionMark& mark) const {
+    if (v.is_object()) {
+      keys(v, accepted_keys().at("robot_halts/mark"), ptr, " in a timeline mark");
+      mark.action = action_ref(need(v, "action", ptr, "the id of the timeline action whose start or end is meant"), ptr + "/action", false);
+      const ActionDef* a = s.action(mark.action);
+      if (v.contains("at")) mark.end = choice(v["at"], ptr + "/at", {"start", "end"}) == "end";
+      if (mark.end) {
+        if (!a->duration_s)
+          fail(ptr + "/at", "action \"" + mark.action + "\" (" + to_string(a->kind) +
+                                ") has no duration_s, so it has no end; allowed: \"start\", or \"end\" of an action with a duration_s");
+        mark.duration_s = *a->duration_s;
+      }
+      if (v.contains("offset_s")) mark.offset_s = number(v["offset_s"], ptr + "/offset_s", 0, false);
+      return;
+    }
+    if (v.is_string() && s.action(v.get<std::string>()) && !contains(known_message_ids(), v.get<std::string>())) {
+      const std::string id = v.get<std::string>();
+      fail(ptr, "\"" + id + "\" is a timeline action, not a message id; allowed: a message id, or {\"action\": \"" + id +
+                    "\"} for the time it fires, {\"action\": \"" + id + "\", \"at\": \"end\"} for its end (each with an optional \"offset_s\")");
+    }
+    message = message_id(v, ptr);
+  }
+
+  // the time of a mark whose action has a fixed time (at_s); none for one triggered by a message
+  std::optional<double> mark_time(const ActionMark& m) const {
+    const ActionDef* a = s.action(m.action);
+    if (!a || !a->at_s) return std::nullopt;
+    return m.time(*a->at_s);
+  }
+
   void halt_expect(const json& e, const std::string& p, HaltExpect& h) const {
     const std::string q = p + "/robot_halts";
     const json& v = e["robot_halts"];
-    object(v, q, "an object {\"after\": MESSAGE_ID, \"within_s\": D, \"until\": MESSAGE_ID}");
+    object(v, q, "an object {\"after\": MESSAGE_ID or {\"action\": ID, \"at\": \"start\"|\"end\", \"offset_s\": D}, \"within_s\": D, \"until\": the same}");
     keys(v, accepted_keys().at("robot_halts"), q, " in robot_halts");
-    h.after = message_id(need(v, "after", q, "the message after which the robot must halt"), q + "/after");
+    halt_mark(need(v, "after", q, "the message or timeline mark after which the robot must halt"), q + "/after", h.after, h.after_action);
     h.within_s = number(need(v, "within_s", q, "s"), q + "/within_s", 0, false);
-    if (v.contains("until")) h.until = message_id(v["until"], q + "/until");
+    if (v.contains("until")) halt_mark(v["until"], q + "/until", h.until, h.until_action);
+    // two fixed marks: the window must close after it opens
+    if (!h.after_action.empty() && !h.until_action.empty()) {
+      const auto a = mark_time(h.after_action), b = mark_time(h.until_action);
+      const bool same = h.after_action.action == h.until_action.action;
+      const double ta = a ? *a : h.after_action.time(0), tb = b ? *b : h.until_action.time(0);
+      if ((a && b) || same)
+        if (tb <= ta)
+          fail(q + "/until", "the window closes at " + num_text(tb) + " s, not after it opens (" + num_text(ta) +
+                                 " s, /after); allowed: an until mark later than the after mark");
+    }
   }
 
   void final_expect(const json& e, const std::string& p, FinalExpect& f) const {
@@ -838,6 +880,7 @@ const std::map<std::string, std::vector<std::string>>& accepted_keys() {
     m["expect/robot_halts"] = {"robot_halts", "note"};
     m["expect/final"] = {"final", "note"};
     m["robot_halts"] = {"after", "within_s", "until"};
+    m["robot_halts/mark"] = {"action", "at", "offset_s"};
     m["final"] = {"slots", "load_kg", "led", "robot_cell", "ioport", "carrying"};
     return m;
   }();

@@ -117,10 +117,24 @@ struct MessageExpect {
   std::optional<double> within_s;     // with after: no later than D s after it fired
 };
 
+// a point of the timeline a robot_halts window opens or closes at: a timeline action's start (the
+// time it fired) or its end (fired + duration_s), plus offset_s. With an external system the
+// system's own messages never cross the wire (docs/SCENARIOS.md), the timeline's actions always do
+struct ActionMark {
+  std::string action;       // timeline action id ("" : no mark)
+  bool end = false;         // its end instead of its start
+  double duration_s = 0;    // the action's duration_s (copied when end: the check needs no scenario)
+  double offset_s = 0;      // >= 0, s after the start or end
+  bool empty() const { return action.empty(); }
+  double time(double fired) const { return fired + (end ? duration_s : 0.0) + offset_s; }
+};
+
 struct HaltExpect {
-  std::string after;   // message id M
+  std::string after;   // message id M ("" when after_action is given)
+  ActionMark after_action;  // or: once, at this mark
   double within_s = 0; // the robot's speed is below 0.01 m/s within this many seconds of each M
   std::string until;   // and stays below until the next M2 ("" : until the end of the run)
+  ActionMark until_action;  // or: until this mark
 };
 
 struct FinalExpect {

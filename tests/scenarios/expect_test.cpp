@@ -286,6 +286,84 @@ TEST_CASE("robot_halts", "[expect][halts]") {
   }
 }
 
+TEST_CASE("robot_halts between timeline marks", "[expect][halts]") {
+  // f1 (an 8 s sonar fault) fired at t=6: it lasts until t=14
+  RunRecord run;
+  run.sim_time_s = 30;
+  run.action_times["f1"] = 6;
+  auto halted = [](double t) { return t >= 9.5 && t < 14.2 ? 0.0 : 0.3; };
+  run.samples = samples(30, halted);
+  const std::string marks = R"({"robot_halts": {"after": {"action": "f1"}, "within_s": 4, "until": {"action": "f1", "at": "end"}}})";
+
+  SECTION("halts within 4 s of the start and stays still until the end") {
+    const auto r = evaluate(expectation(marks), run);
+    CHECK(r.passed);
+    CHECK(r.text == "robot halts within 4 s after the start of f1 until the end of f1");
+    CHECK_THAT(r.detail, Contains("halted within 3.5 s of the start of f1 at t=6 s and stayed still until the end of f1 at t=14 s"));
+  }
+  SECTION("an offset moves the mark") {
+    const auto r = evaluate(
+        expectation(R"({"robot_halts": {"after": {"action": "f1"}, "within_s": 4, "until": {"action": "f1", "at": "end", "offset_s": 1}}})"), run);
+    CHECK_FALSE(r.passed);
+    CHECK_THAT(r.detail, Contains("moved again at t=14.2 s (|v| = 0.3 m/s) before 1 s after the end of f1 at t=15 s"));
+    CHECK(r.t_fail == Approx(14.2));
+    // an offset on after: the window opens 3 s after the start, so 1 s is enough
+    CHECK(evaluate(expectation(R"({"robot_halts": {"after": {"action": "f1", "offset_s": 3}, "within_s": 1, "until": {"action": "f1", "at": "end"}}})"),
+                   run)
+              .passed);
+  }
+  SECTION("halts too late") {
+    const auto r = evaluate(expectation(R"({"robot_halts": {"after": {"action": "f1"}, "within_s": 3, "until": {"action": "f1", "at": "end"}}})"), run);
+    CHECK_FALSE(r.passed);
+    CHECK_THAT(r.detail, Contains("after the start of f1 at t=6 s the robot was still moving at t=9 s"));
+  }
+  SECTION("a pause before the halt is not the halt") {
+    // still at 6.0-6.5 (a turn's end), driving again, then at rest from 9.5
+    run.samples = samples(30, [&](double t) { return t >= 6 && t < 6.5 ? 0.0 : halted(t); });
+    const auto r = evaluate(expectation(marks), run);
+    CHECK(r.passed);
+    CHECK_THAT(r.detail, Contains("halted within 3.5 s of the start of f1"));
+    // but moving again after the deadline breaks it
+    run.samples = samples(30, [&](double t) { return t >= 6 && t < 6.5 ? 0.0 : t >= 9.5 && t < 12 ? 0.0 : 0.3; });
+    const auto r2 = evaluate(expectation(marks), run);
+    CHECK_FALSE(r2.passed);
+    CHECK_THAT(r2.detail, Contains("the robot halted at t=6 s but moved again at t=12 s"));
+  }
+  SECTION("an after mark whose action never fired fails") {
+    run.action_times.clear();
+    const auto r = evaluate(expectation(marks), run);
+    CHECK_FALSE(r.passed);
+    CHECK(r.detail == "action f1 never fired, so there is no halt after the start of f1 to check");
+  }
+  SECTION("a message opens the windows, a mark closes them") {
+    run.log = {msg(9, "sonar_error", "sonar_error(x)")};
+    CHECK(evaluate(expectation(R"({"robot_halts": {"after": "sonar_error", "within_s": 1, "until": {"action": "f1", "at": "end"}}})"), run).passed);
+  }
+}
+
+TEST_CASE("robot_halts marks are validated", "[expect][halts]") {
+  auto error_of = [](const std::string& text) {
+    try {
+      expectation(text);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": "f1", "within_s": 4}})"),
+             Contains("/expect/0/robot_halts/after: \"f1\" is a timeline action, not a message id; allowed: a message id, or {\"action\": \"f1\"}"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "f2"}, "within_s": 4}})"),
+             Contains("/expect/0/robot_halts/after/action: no action in /timeline has id \"f2\" (did you mean \"f1\"?)"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "r1", "at": "end"}, "within_s": 4}})"),
+             Contains("/expect/0/robot_halts/after/at: action \"r1\" (request_load) has no duration_s, so it has no end"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "f1", "at": "middle"}, "within_s": 4}})"), Contains("/expect/0/robot_halts/after/at"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "f1", "offset": 1}, "within_s": 4}})"),
+             Contains("/expect/0/robot_halts/after/offset"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "f1", "offset_s": -1}, "within_s": 4}})"), Contains("/expect/0/robot_halts/after/offset_s"));
+  CHECK_THAT(error_of(R"({"robot_halts": {"after": {"action": "f1", "at": "end"}, "within_s": 4, "until": {"action": "f1"}}})"),
+             Contains("/expect/0/robot_halts/until: the window closes at 0 s, not after it opens (8 s, /after)"));
+}
+
 TEST_CASE("final state", "[expect][final]") {
   RunRecord run;
   run.final.slots = {{"SLOT1", 17}, {"SLOT2", std::nullopt}, {"SLOT3", std::nullopt}, {"SLOT4", std::nullopt}};

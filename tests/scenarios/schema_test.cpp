@@ -82,6 +82,9 @@ std::vector<Place> places() {
   out.push_back({"robot_halts", "robot_halts",
                  [](const json& e) { json j = base(); j["expect"] = {{{"robot_halts", e}}}; return j; },
                  "/expect/0/robot_halts", accepted.at("robot_halts")});
+  out.push_back({"robot_halts/mark", "halt_mark",
+                 [](const json& e) { json j = base(); j["expect"] = {{{"robot_halts", {{"after", e}, {"within_s", 4}}}}}; return j; },
+                 "/expect/0/robot_halts/after", accepted.at("robot_halts/mark")});
   out.push_back({"final", "final", [](const json& e) { json j = base(); j["expect"] = {{{"final", e}}}; return j; },
                  "/expect/0/final", accepted.at("final")});
   auto in_tf25 = [](const std::function<void(json&, const json&)> put) {
