@@ -31,8 +31,13 @@ ReferenceCargo::ReferenceCargo(const nlohmann::json& c) {
   robot_ = std::make_unique<CargoRobot>(layout_);
   SonarConfig sc;
   sc.dfree_cm = positive(c, "dfree_cm", 30.0);
-  watcher_ = std::make_unique<Sonar>(sc);
-  actors_ = {cargo_->name(), robot_->name(), watcher_->name()};
+  if (c.contains("sonar_watcher") && !c["sonar_watcher"].is_boolean())
+    throw std::invalid_argument("cargo system: config /sonar_watcher must be true or false");
+  actors_ = {cargo_->name(), robot_->name()};
+  if (c.value("sonar_watcher", true)) {
+    watcher_ = std::make_unique<Sonar>(sc);
+    actors_.push_back(watcher_->name());
+  }
 }
 
 void ReferenceCargo::on_message(const sim::Message& m, const std::string& receiver, double now, const sim::SendFn& send) {
@@ -40,14 +45,14 @@ void ReferenceCargo::on_message(const sim::Message& m, const std::string& receiv
   local.set_now(now);
   if (receiver == cargo_->name()) cargo_->on_message(m, local);
   else if (receiver == robot_->name()) robot_->on_message(m, local);
-  else if (receiver == watcher_->name()) watcher_->on_message(m, local);
+  else if (watcher_ && receiver == watcher_->name()) watcher_->on_message(m, local);
   pass_on(local, send);
 }
 
 void ReferenceCargo::tick(double t, const sim::SendFn& send) {
   sim::Bus local;
   local.set_now(t);
-  watcher_->tick(t, local);
+  if (watcher_) watcher_->tick(t, local);
   cargo_->tick(t, local);
   robot_->tick(t, local);
   pass_on(local, send);

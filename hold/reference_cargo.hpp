@@ -4,8 +4,11 @@
 // behind the message-only boundary of sim/system.hpp. The twin runs it in process, or as the shared
 // library build/libcargo.so (hold/plugin/cargo_plugin.cpp) through sim/system_c.h: the same code.
 //
-// config (JSON): {"layout": <layout object>, "max_load_kg", "dfree_cm", "product_timeout_s", "controller_hz"}
-// actors, in attach order: cargoservice, cargorobot, sonarwatcher.
+// config (JSON): {"layout": <layout object>, "max_load_kg", "dfree_cm", "product_timeout_s", "controller_hz",
+//                 "sonar_watcher": true}
+// actors, in attach order: cargoservice, cargorobot, sonarwatcher. "sonar_watcher": false leaves the
+// watcher out (its events then come from elsewhere: the twin standing in for it over the wire,
+// qaksys/), and its container_trigger / sonar_error / ... reach the cargoservice as any event does.
 // Each message is handed to its actor with a bus of its own that only collects what the actor
 // sends; what it collected is then passed on through `send`, in order: the actors never see the
 // twin's bus, so they cannot tell a library from the in-process run.

@@ -14,6 +14,7 @@
 #include "hold/auto_handling.hpp"
 #include "hold/gripper.hpp"
 #include "hold/motion_layer.hpp"
+#include "hold/sonar.hpp"
 #include "robot/basicrobot.hpp"
 #include "robot/planner.hpp"
 #include "sim/term.hpp"
@@ -40,6 +41,9 @@ const std::string k_robot = "qakrobot";
 const std::string k_products = "qakproducts";
 const std::string k_led = "qakled";
 const std::string k_gripper = "qakgripper";
+// the twin's stand-in for the team's sonar-watching actor (profile sonar_watcher.by = twin): its
+// events on the bus under the built-in watcher's name, as an in-process run logs them
+const std::string k_watcher = "sonarwatcher";
 
 // a bus payload such as "productid(5)" or "product({...})" as a wire term: JSON (an argument that
 // starts with '{' or '[') travels inside a quoted atom, the rest as the term it is
@@ -319,7 +323,9 @@ struct QakEnvironment::Impl {
   // the proxies on the bus: what reaches them goes to the environment
   class ProxySystem final : public sim::System {
    public:
-    explicit ProxySystem(Impl& env) : env_(env) {}
+    explicit ProxySystem(Impl& env) : env_(env) {
+      if (env_.watcher) actors_.push_back(k_watcher);
+    }
     const std::vector<std::string>& actors() const override { return actors_; }
     double period_s() const override { return 0.01; }
     void on_message(const sim::Message& m, const std::string& receiver, double now, const sim::SendFn& send) override {
@@ -391,6 +397,9 @@ struct QakEnvironment::Impl {
   std::size_t mqtt_in = 0, mqtt_out = 0, mqtt_echoes = 0;
   RobotMotion motion{*this};
   std::unique_ptr<wire::BasicRobot24> br24;
+  // the stand-in sonar watcher: the built-in rules (hold::Sonar) over the readings the system gets
+  std::unique_ptr<hold::Sonar> watcher;
+  std::size_t sonar_events_sent = 0;
 
   const hold::HoldWorld* world = nullptr;
   hold::AutoHandling* handling = nullptr;
@@ -483,7 +492,9 @@ struct QakEnvironment::Impl {
     mqtt_notes();
     for (const auto& r : mqtt->drain()) {
       auto p = wire::parse_line(r.line);
-      if (auto* q = std::get_if<QakMsg>(&p); q && q->type == sim::MsgType::event && q->sender == "sonar" && q->id == "sonardata") {
+      if (auto* q = std::get_if<QakMsg>(&p);
+          q && q->type == sim::MsgType::event &&
+          ((q->sender == "sonar" && q->id == "sonardata") || (watcher && q->sender == cfg.profile.sonar_watcher_actor))) {
         ++mqtt_echoes;
         continue;
       }
@@ -598,6 +609,7 @@ struct QakEnvironment::Impl {
         if (mqtt) mqtt_publish(q);
         else wire_send(sys, q);
         for (const ConnId c : sonar_conns) wire_send(c, q);
+        watcher_step(&m, m.t);
       }
       return;
     }
@@ -620,8 +632,38 @@ struct QakEnvironment::Impl {
     }
   }
 
+  // the stand-in watcher, one reading (or a tick: reading null): what it emits goes to the system
+  // as its sonar-watching actor's events would, in the profile's names, and onto the bus canonically
+  void watcher_step(const sim::Message* reading, double t) {
+    if (!watcher) return;
+    sim::Bus local;  // collects what the watcher emits (as hold::ReferenceCargo runs its actors)
+    local.set_now(t);
+    if (reading) watcher->on_message(*reading, local);
+    else watcher->tick(t, local);
+    for (const auto& e : local.log()) {
+      std::optional<wire::SonarEvent> kind;
+      for (auto k : {wire::SonarEvent::container_trigger, wire::SonarEvent::container_absence, wire::SonarEvent::sonar_error,
+                     wire::SonarEvent::problem_solved})
+        if (e.id == wire::to_string(k)) kind = k;
+      if (!kind) continue;
+      auto [name, content] = wire::sonar_event(cfg.profile, *kind, sim::first_arg(e.payload));
+      QakMsg q;
+      q.id = name;
+      q.type = sim::MsgType::event;
+      q.sender = cfg.profile.sonar_watcher_actor;
+      q.receiver = "none";
+      q.content = content;
+      q.seq = ++seq;
+      ++sonar_events_sent;
+      if (mqtt) mqtt_publish(q);
+      else wire_send(sys, q);
+      bus_send(sim::MsgType::event, e.id, k_watcher, "none", e.payload);
+    }
+  }
+
   // --- wire side ---
   void tick(double t) {
+    watcher_step(nullptr, t);
     for (auto& in : net.drain()) handle(in);
     if (mqtt) mqtt_drain();
     // a productservice request with no answer by now got none (the outage): nothing will come
@@ -728,6 +770,13 @@ const QakConfig& QakEnvironment::config() const { return impl_->cfg; }
 
 std::unique_ptr<sim::System> QakEnvironment::make_system(const hold::HoldWorld& w) {
   impl_->world = &w;
+  // the watcher's DFREE is the scenario's (the world's), as the built-in watcher's in process
+  if (impl_->cfg.profile.sonar_watcher == wire::SonarWatcher::twin) {
+    hold::SonarConfig sc;
+    sc.dfree_cm = w.config().dfree_cm;
+    impl_->watcher = std::make_unique<hold::Sonar>(sc);
+    impl_->sonar_events_sent = 0;
+  }
   return std::make_unique<Impl::ProxySystem>(*impl_);
 }
 std::unique_ptr<sim::Controller> QakEnvironment::make_controller(const hold::HoldWorld& w) {
@@ -747,6 +796,8 @@ nlohmann::ordered_json QakEnvironment::summary() const {
   j["system"] = impl_->cfg.system.host + ":" + std::to_string(impl_->cfg.system.port);
   j["handling"] = to_string(impl_->cfg.handling);
   j["profile"] = impl_->cfg.profile.name;
+  j["sonar_watcher"] = std::string(wire::to_string(impl_->cfg.profile.sonar_watcher));
+  if (impl_->watcher) j["sonar_events_sent"] = impl_->sonar_events_sent;
   if (!impl_->cfg.profile_file.empty()) j["profile_file"] = impl_->cfg.profile_file;
   if (impl_->mqtt) {
     j["mqtt"] = {{"broker", impl_->cfg.mqtt->host + ":" + std::to_string(impl_->cfg.mqtt->port)},
@@ -781,6 +832,12 @@ const std::vector<std::string>& bus_ids(Handling h) {
     return v;
   }();
   return h == Handling::commanded ? commanded : automatic;
+}
+
+std::vector<std::string> bus_ids(const QakConfig& cfg) {
+  auto v = bus_ids(cfg.handling);
+  if (cfg.profile.sonar_watcher == wire::SonarWatcher::twin) v.insert(v.end(), {"container_trigger", "container_absence", "sonar_error", "problem_solved"});
+  return v;
 }
 
 }  // namespace cargotwin::qakenv

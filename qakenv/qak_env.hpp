@@ -12,6 +12,10 @@
 // connects: to the system's context as the test actor (load requests, their replies), and to
 //          every sonar_to context (sonardata events); with mqtt, to the broker (wire/mqtt.hpp):
 //          sonardata published there, the system's events (alarm) read from it.
+// stands in: with the profile's sonar_watcher.by = twin, for the team's sonar-watching actor too:
+//          hold::Sonar (the built-in rules, once) over the same readings, its events in the
+//          profile's names from sonar_watcher.actor to the system's context (or the event topic),
+//          and on the bus as sonarwatcher's (so expectations see what crossed the wire).
 // inside the twin: a sim::System whose actors are the wire's proxies on the bus (cargoservice: what
 //          the bus's client asks of the system, and its replies; qakrobot, qakproducts, qakled,
 //          qakgripper: what came in on the listeners, as bus messages to the environment's actors),
@@ -114,5 +118,8 @@ class QakEnvironment {
 // environment's replies, docs/QAK-WIRE.md §7): all a scenario's triggers and expectations can see.
 // The system's own messages (move_product, slot_changed, sonar_error, ...) are not among them.
 const std::vector<std::string>& bus_ids(Handling h);
+// the same for a configuration: with the twin standing in for the sonar-watching actor (profile
+// sonar_watcher.by = twin) its events cross the wire and are logged too (from sonarwatcher)
+std::vector<std::string> bus_ids(const QakConfig& cfg);
 
 }  // namespace cargotwin::qakenv

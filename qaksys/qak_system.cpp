@@ -58,11 +58,19 @@ Term payload_term(const std::string& payload, bool& ok) {
 
 class Host {
  public:
-  Host(const QakSystemOptions& o, std::ostream& log) : o_(o), log_(log), system_(o.cargo_config), ports_(system_, bus_) {
+  Host(const QakSystemOptions& o, std::ostream& log) : o_(o), log_(log), system_(cargo_config(o)), ports_(system_, bus_) {
     for (const auto& n : {k_basicrobot, k_gripper, k_productservice, k_led}) add_proxy(n);
     for (const auto& a : system_.actors()) ours_.insert(a);
     ours_.insert({k_basicrobot, k_gripper, k_productservice, k_led});
     bus_.on_log([this](const sim::Message& m) { on_bus_log(m); });
+  }
+
+  // the cargo logic's configuration: without its own sonar watcher when the profile says the twin
+  // stands in for it (the watcher's events then come over the wire, in the profile's names)
+  static nlohmann::json cargo_config(const QakSystemOptions& o) {
+    nlohmann::json c = o.cargo_config;
+    if (o.profile.sonar_watcher == wire::SonarWatcher::twin) c["sonar_watcher"] = false;
+    return c;
   }
 
   int run(const std::atomic<bool>& stop, const std::function<void(int)>& on_listening) {
@@ -84,7 +92,10 @@ class Host {
         o_.profile.name + "); basicrobot24 at " + o_.basicrobot.host + ":" + std::to_string(o_.basicrobot.port) + ", productservice at " +
         o_.productservice.host + ":" + std::to_string(o_.productservice.port) +
         (o_.devices ? ", devices at " + o_.devices->host + ":" + std::to_string(o_.devices->port) : std::string(", no devices context")) +
-        (o_.mqtt ? ", events over MQTT " + o_.mqtt->host + ":" + std::to_string(o_.mqtt->port) + " topic " + o_.mqtt_topic : std::string()));
+        (o_.mqtt ? ", events over MQTT " + o_.mqtt->host + ":" + std::to_string(o_.mqtt->port) + " topic " + o_.mqtt_topic : std::string()) +
+        (o_.profile.sonar_watcher == wire::SonarWatcher::twin ? "; no sonar watcher of its own (the profile's sonar_watcher.by is twin: its events come from " +
+                                                                     o_.profile.sonar_watcher_actor + " over the wire)"
+                                                               : std::string()));
     if (on_listening) on_listening(port);
     t0_ = std::chrono::steady_clock::now();
     double next_tick = 0;
@@ -343,6 +354,12 @@ class Host {
     if (ours_.count(m.sender)) {
       if (where.rfind("mqtt", 0) != 0) say("an event " + m.id + " from " + where + " claims to come from " + m.sender + ", one of this system's names; dropped");
       return;  // over MQTT: our own events, back from the broker
+    }
+    // the sonar watcher's events in the profile's names (the twin standing in for it): canonical on the bus
+    if (auto se = wire::sonar_event_of(o_.profile, m.id, m.content)) {
+      const std::string id(wire::to_string(se->first));
+      bus_.emit(id, m.sender, id + "(" + se->second + ")");
+      return;
     }
     bus_.emit(m.id, m.sender, wire::print(m.content));
   }

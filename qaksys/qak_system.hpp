@@ -6,7 +6,9 @@
 // inputs : on its own port (context ctxcargoservice): the test actor's load requests (the
 //          profile's name and payload, default load_product(PID)) and events (sonardata from the
 //          sonar device; any event is handed to every actor, as a QAK context does); over MQTT
-//          (--mqtt) the events of the topic.
+//          (--mqtt) the events of the topic. With the profile's sonar_watcher.by = twin it runs
+//          no sonar watcher of its own: the watcher's events come over the wire in the profile's
+//          names (cargo_here(..), sonar_fault(..)) and reach the cargo logic canonically.
 //          replies from basicrobot24 (engagedone, moverobotdone / moverobotfailed, robotstate) and
 //          the productservice (getProductAnswer with the product's JSON in a quoted atom).
 // outputs: to basicrobot24 (an outgoing connection): engage first, then moverobot requests,

@@ -176,7 +176,7 @@ int do_run(const std::string& file, const std::string& out_arg, std::optional<st
   // on it is judged blind (a warning, in the report too)
   std::vector<std::string> blind_warnings;
   if (qak) {
-    const auto blind = blind_uses(sc, qakenv::bus_ids(qcfg.handling));
+    const auto blind = blind_uses(sc, qakenv::bus_ids(qcfg));
     for (const auto& t : blind.triggers)
       std::cerr << "cargotwin: invalid input: " << sc.file << ": " << t << " with a qak system; allowed: \"at\", a message that crosses the wire ("
                 << "docs/QAK-WIRE.md §7) or a physical event (container_stored)\n";

@@ -294,7 +294,7 @@ int serve_main(const ServeOptions& o) {
       qc.keep_log = true;
       // what the wire cannot show: a trigger on it would never fire (refused), an expectation on it is
       // judged blind (a warning), as for `run --system qak:`
-      const auto blind = scenarios::blind_uses(sc, qakenv::bus_ids(qc.handling));
+      const auto blind = scenarios::blind_uses(sc, qakenv::bus_ids(qc));
       for (const auto& t : blind.triggers)
         std::cerr << "cargotwin: invalid input: " << sc.file << ": " << t << " with a qak system; allowed: \"at\", a message that crosses the wire "
                   << "(docs/QAK-WIRE.md §7) or a physical event (container_stored)\n";

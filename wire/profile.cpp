@@ -44,6 +44,8 @@ std::string_view to_string(SonarEvent e) {
   return "sonar_error";
 }
 
+std::string_view to_string(SonarWatcher w) { return w == SonarWatcher::twin ? "twin" : "system"; }
+
 std::optional<Endpoint> parse_endpoint(std::string_view text) {
   const auto colon = text.rfind(':');
   if (colon == std::string_view::npos || colon == 0) return std::nullopt;
@@ -195,7 +197,7 @@ Profile parse_profile(const json& j, const std::string& file) {
   const Checker c{file};
   Profile p = default_profile();
   c.object(j, "", "a profile object (docs/PROFILES.md)");
-  c.keys(j, {"$schema", "name", "description", "cargoservice", "load", "slots", "refusal_reasons", "sonar_events", "led", "contexts", "mqtt"}, "");
+  c.keys(j, {"$schema", "name", "description", "cargoservice", "load", "slots", "refusal_reasons", "sonar_events", "sonar_watcher", "led", "contexts", "mqtt"}, "");
   if (j.contains("name")) p.name = c.string(j["name"], "/name");
   if (j.contains("description")) c.string(j["description"], "/description");
   if (j.contains("cargoservice")) {
@@ -240,6 +242,17 @@ Profile parse_profile(const json& j, const std::string& file) {
       const std::string key(to_string(e));
       if (s.contains(key)) p.sonar_events[e] = c.form(s[key], "/sonar_events/" + key, p.sonar_events[e], {sonar_placeholder(e)}, false);
     }
+  }
+  if (j.contains("sonar_watcher")) {
+    const auto& w = c.object(j["sonar_watcher"], "/sonar_watcher", "an object {\"by\": \"system\" | \"twin\", \"actor\": NAME}");
+    c.keys(w, {"by", "actor"}, "/sonar_watcher");
+    if (w.contains("by")) {
+      const std::string by = c.string(w["by"], "/sonar_watcher/by");
+      if (by != "system" && by != "twin")
+        c.fail("/sonar_watcher/by", "\"" + by + "\" is not who runs the sonar-watching actor; allowed: \"system\" (the team's own actor) or \"twin\" (the twin stands in for it)");
+      p.sonar_watcher = by == "twin" ? SonarWatcher::twin : SonarWatcher::system;
+    }
+    if (w.contains("actor")) p.sonar_watcher_actor = c.name(w["actor"], "/sonar_watcher/actor");
   }
   if (j.contains("led")) {
     const auto& l = c.object(j["led"], "/led", "an object {\"actor\", \"on\", \"off\", \"blink\"}");

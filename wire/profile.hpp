@@ -49,6 +49,13 @@ std::string_view to_string(LedCmd c);
 enum class SonarEvent { container_trigger, container_absence, sonar_error, problem_solved };
 std::string_view to_string(SonarEvent e);
 
+// who runs the sonar-watching actor: the team's system (the default: its events stay inside it), or
+// the twin standing in for it (a team that has its cargoservice but not yet its sonar actor): the
+// twin then turns the sonar's readings into the sonar events by the built-in rules (hold/sonar.hpp)
+// and sends them, in the profile's names, to the system's context or its MQTT event topic
+enum class SonarWatcher { system, twin };
+std::string_view to_string(SonarWatcher w);
+
 struct Endpoint {
   std::string host;
   int port = 0;
@@ -73,6 +80,8 @@ struct Profile {
   std::vector<std::pair<std::string, std::string>> slots;        // canonical -> the team's spelling
   std::vector<std::pair<std::string, RefusalReason>> reasons;    // the team's word -> canonical
   std::map<SonarEvent, MsgForm> sonar_events;                    // placeholders D / CAUSE (optional)
+  SonarWatcher sonar_watcher = SonarWatcher::system;             // who emits them
+  std::string sonar_watcher_actor = "sonarwatcher";              // their sender when the twin does
   std::string led_actor = "led";
   std::map<LedCmd, MsgForm> led;                                 // no placeholder
   std::vector<Endpoint> contexts;            // other contexts the system declares (the twin accepts TCP there)

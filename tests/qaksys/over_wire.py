@@ -4,11 +4,16 @@
 `cargotwin qak-system --port P ...` pointed at them, configured from the scenario (layout,
 max_load_kg, dfree_cm, product_timeout_s). Needs the twin's side of the wire (run --system qak:).
 
-usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mqtt HOST:PORT | --mosquitto] [--timeout S] [--check-pacing]
+usage: over_wire.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--sonar-by-twin] [--mqtt HOST:PORT | --mosquitto] [--timeout S] [--check-pacing]
   --profile FILE: both sides speak the profile's names: qak-system gets FILE, the twin a copy of it
                   whose declared "contexts" are on free ports (tests run in parallel); each such
                   context is then probed with one line, which must be in the twin's events.jsonl
                   as a wire_in entry of that context (the twin stands in for it).
+  --sonar-by-twin: the profile (FILE, or scenarios/profiles/default.json) with "sonar_watcher":
+                  {"by": "twin"} on both sides: qak-system runs no sonar watcher, the twin stands in for
+                  it. Checked: the twin sent the watcher's events in the profile's names (wire_out of
+                  the profile's sonar_error name from the watcher's actor), the report says
+                  sonar_watcher twin, and qak-system says it runs no watcher of its own.
   --mosquitto   : start Debian's mosquitto on a free loopback port (a generated configuration in
                   OUTDIR) and give both sides --mqtt: the events travel over the broker. Checked:
                   the twin published its sonardata there (wire_out entries of context "mqtt TOPIC")
@@ -58,6 +63,13 @@ def main():
         layout = os.path.join(os.path.dirname(os.path.abspath(scen)), layout)
     port = free_port()
     profile = opt("--profile")
+    by_twin = "--sonar-by-twin" in a
+    if by_twin:
+        base = profile or os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scenarios", "profiles", "default.json")
+        doc = json.load(open(base))
+        doc["sonar_watcher"] = {"by": "twin", "actor": doc.get("sonar_watcher", {}).get("actor", "sonarwatcher")}
+        profile = os.path.join(out, "system-profile.json")
+        json.dump(doc, open(profile, "w"), indent=1)
     twin_args = []
     if profile:
         # the twin's copy: the declared contexts on free ports (a fixed one would collide between tests)
@@ -178,6 +190,20 @@ def main():
         print("  %d load requests sent as %s" % (len(sent), name))
         if name and not sent:
             failures.append("no load request went out in the profile's name %s" % name)
+    if by_twin:
+        pdoc = json.load(open(profile))
+        ev = pdoc.get("sonar_events", {}).get("sonar_error", {}).get("name", "sonar_error")
+        actor = pdoc["sonar_watcher"]["actor"]
+        ctx = ("mqtt " + r.get("qak", {}).get("mqtt", {}).get("topic", "?")) if mqtt else "system"
+        sent = [e for e in entries if e["event"] == "wire_out" and e.get("context") == ctx and e.get("line", "").startswith("msg(%s,event,%s," % (ev, actor))]
+        print("  the twin as the sonar watcher: %d %s events sent (%s)%s" % (len(sent), ev, ctx, (": " + sent[0]["line"]) if sent else ""))
+        if not sent:
+            failures.append("the twin sent no %s event from %s to %s" % (ev, actor, ctx))
+        if r.get("qak", {}).get("sonar_watcher") != "twin":
+            failures.append("the report's qak.sonar_watcher is %r, not twin" % r.get("qak", {}).get("sonar_watcher"))
+        log.close()
+        if "no sonar watcher of its own" not in open(os.path.join(out, "qak-system.log")).read():
+            failures.append("qak-system does not say it runs without a sonar watcher of its own")
     for w in r.get("warnings", []):
         print("  warning:", w)
     if "--check-pacing" in a:

@@ -143,7 +143,7 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
   };
   const Case cases[] = {
       {"[]", "|must be a profile object (docs/PROFILES.md), got array []"},
-      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\"; allowed here: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, led, contexts, mqtt"},
+      {R"J({"nmae": "x"})J", "/nmae|unknown key \"nmae\"; allowed here: $schema, name, description, cargoservice, load, slots, refusal_reasons, sonar_events, sonar_watcher, led, contexts, mqtt"},
       {R"J({"name": ""})J", "/name|must be a non-empty string, got \"\""},
       {R"J({"cargoservice": 3})J", "/cargoservice|must be an object {\"context\", \"actor\"}, got number 3"},
       {R"J({"cargoservice": {"host": "x"}})J", "/cargoservice/host|unknown key \"host\"; allowed here: context, actor"},
@@ -199,6 +199,32 @@ TEST_CASE("every validation error names the pointer, what is wrong and what is a
   }
   // not JSON at all
   CHECK(error_of("{\"name\": ").rfind("|not JSON: ", 0) == 0);
+}
+
+TEST_CASE("sonar_watcher: who runs the sonar-watching actor") {
+  CHECK(default_profile().sonar_watcher == SonarWatcher::system);
+  CHECK(default_profile().sonar_watcher_actor == "sonarwatcher");
+  CHECK(load_profile_file(k_dir + "default.json").sonar_watcher == SonarWatcher::system);
+  const Profile p = parse_profile_text(R"({"sonar_watcher": {"by": "twin", "actor": "sonarguard"}})", "p.json");
+  CHECK(p.sonar_watcher == SonarWatcher::twin);
+  CHECK(p.sonar_watcher_actor == "sonarguard");
+  CHECK(to_string(p.sonar_watcher) == "twin");
+  CHECK(error_of(R"({"sonar_watcher": {"by": "me"}})") ==
+        "/sonar_watcher/by|\"me\" is not who runs the sonar-watching actor; allowed: \"system\" (the team's own actor) or \"twin\" (the twin stands in for it)");
+  CHECK(error_of(R"({"sonar_watcher": {"by": "twin", "name": "x"}})").rfind("/sonar_watcher/name|unknown key \"name\"", 0) == 0);
+  CHECK(error_of(R"({"sonar_watcher": {"actor": "SonarGuard"}})").rfind("/sonar_watcher/actor|\"SonarGuard\" is not a QAK name", 0) == 0);
+  CHECK(error_of(R"({"sonar_watcher": "twin"})").rfind("/sonar_watcher|", 0) == 0);
+  // the events it sends, in the renamed profile's names, and back
+  const Profile r = load_profile_file(k_dir + "renamed.json");
+  const auto [name, content] = sonar_event(r, SonarEvent::sonar_error, "out_of_range");
+  CHECK(name == "sonar_fault");
+  CHECK(print(content) == "fault(out_of_range)");
+  const auto [n2, c2] = sonar_event(r, SonarEvent::container_trigger, "7.5");
+  CHECK(print(c2) == "here(7.5)");
+  const auto back = sonar_event_of(r, "cargo_here", c2);
+  REQUIRE(back);
+  CHECK(back->first == SonarEvent::container_trigger);
+  CHECK(back->second == "7.5");
 }
 
 TEST_CASE("a profile file that is missing or not a regular file") {
