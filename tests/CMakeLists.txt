@@ -201,6 +201,55 @@ foreach(qcase load hostile)
   endif()
   set_tests_properties(qakenv/${qcase} PROPERTIES TIMEOUT 400)
 endforeach()
+# the alarm over a real mosquitto (started by the test, loopback): a client of its own (standard
+# library MQTT, tests/wire/mqtt_alarm.py, not the twin's code) publishes alarm on the event topic
+# mid-plan and must get basicrobot24's moverobotfailed(PLANDONE,PLANTODO) on its TCP connection
+if(CARGOTWIN_PYTHON3 AND CARGOTWIN_MOSQUITTO)
+  add_test(NAME wire/mqtt-alarm COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/wire/mqtt_alarm.py $<TARGET_FILE:cargotwin>
+                                        ${PROJECT_SOURCE_DIR}/tests/wire/free-robot.json ${CMAKE_CURRENT_BINARY_DIR}/wire-mqtt-alarm)
+else()
+  add_test(NAME wire/mqtt-alarm COMMAND sh -c "echo 'wire/mqtt-alarm: python3 or mosquitto not found (scripts/setup.sh --tests installs them)'; [ -n \"$CI\" ] && exit 1; exit 77")
+endif()
+set_tests_properties(wire/mqtt-alarm PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+# a sonar fault judged by timeline marks (robot_halts after f1's start until its end:
+# tests/qaksys/sonar-fault-marks.json), the same verdict in process and over the wire: with the
+# reference system's own sonar watcher (its sonar_error never crosses the wire), with the twin
+# standing in for the watcher (profile sonar_watcher.by = twin, renamed names) over TCP, and the
+# same with the events over a real mosquitto (the twin's sonar_fault events and qak-system's alarm
+# travel through the broker)
+add_test(NAME qak/sonar-fault-marks-inprocess COMMAND cargotwin run ${PROJECT_SOURCE_DIR}/tests/qaksys/sonar-fault-marks.json
+                                                  --out ${CMAKE_CURRENT_BINARY_DIR}/qak-sonar-fault-marks-inprocess --quiet)
+foreach(qcase sonar-fault-marks sonar-fault-standin sonar-fault-standin-mqtt)
+  set(qextra "")
+  if(qcase MATCHES "standin")
+    set(qextra --profile ${qak_renamed} --sonar-by-twin)
+  endif()
+  if(qcase MATCHES "mqtt")
+    list(APPEND qextra --mosquitto)
+  endif()
+  if(CARGOTWIN_PYTHON3 AND (CARGOTWIN_MOSQUITTO OR NOT qcase MATCHES "mqtt"))
+    add_test(NAME qak/${qcase} COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/qaksys/over_wire.py $<TARGET_FILE:cargotwin>
+                                       ${PROJECT_SOURCE_DIR}/tests/qaksys/sonar-fault-marks.json ${CMAKE_CURRENT_BINARY_DIR}/qak-${qcase} ${qextra} --timeout 200)
+  else()
+    add_test(NAME qak/${qcase} COMMAND sh -c "echo 'python3 or mosquitto not found (scripts/setup.sh --tests installs them)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  endif()
+  set_tests_properties(qak/${qcase} PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endforeach()
+# `cargotwin serve --system qak: --profile` (and with --mqtt over a real mosquitto) with qak-system
+# speaking the renamed profile, judged through serve's HTTP API
+foreach(scase renamed renamed-mqtt)
+  set(sextra --profile ${qak_renamed})
+  if(scase MATCHES "mqtt")
+    list(APPEND sextra --mosquitto)
+  endif()
+  if(CARGOTWIN_PYTHON3 AND (CARGOTWIN_MOSQUITTO OR NOT scase MATCHES "mqtt"))
+    add_test(NAME serve/qak-${scase} COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/serve/qak_serve.py $<TARGET_FILE:cargotwin>
+                                             ${PROJECT_SOURCE_DIR}/tests/serve/data/qak-one-load.json ${CMAKE_CURRENT_BINARY_DIR}/serve-qak-${scase} ${sextra} --timeout 150)
+  else()
+    add_test(NAME serve/qak-${scase} COMMAND sh -c "echo 'python3 or mosquitto not found (scripts/setup.sh --tests installs them)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  endif()
+  set_tests_properties(serve/qak-${scase} PROPERTIES TIMEOUT 240 SKIP_RETURN_CODE 77)
+endforeach()
 # "handling": "commanded": a scripted system that works the clamp itself over the wire (gripper
 # requests on the basicrobot context, tests/qakenv/commanded_peer.py), and a container_stored trigger
 if(CARGOTWIN_PYTHON3)

@@ -2,7 +2,7 @@
 """`cargotwin serve --system qak:HOST:PORT` with the reference external system attached over TCP
 (`cargotwin qak-system`), checked through serve's HTTP API only.
 
-usage: qak_serve.py CARGOTWIN SCENARIO OUTDIR [--timeout S]
+usage: qak_serve.py CARGOTWIN SCENARIO OUTDIR [--profile FILE] [--mosquitto] [--timeout S]
 It starts serve on the scenario at 1x with free ports (its HTTP port and the three QAK contexts,
 read from what it prints), then qak-system pointed at those contexts, and polls GET /api/state until
 every request of the scenario has ended and the robot is back at HOME with nothing moving. serve
@@ -11,10 +11,17 @@ expectations are checked here against the state (the verdict the same scenario g
 then GET /api/log.jsonl must hold the wire's entries (the load_product line out to the system, the
 loadedProduct and loadRefused lines in, a connection opened on each of the twin's contexts) beside
 the bus messages. Exit 0 when every check holds.
+  --profile FILE: both sides speak the profile's names (serve --profile with a copy whose declared
+                  contexts are on free ports, qak-system --profile FILE); the wire lines checked are
+                  the profile's (its load request, its accepting and refusing replies and spellings).
+  --mosquitto   : Debian's mosquitto on a free loopback port, serve and qak-system both with --mqtt:
+                  log.jsonl must have the sonardata published on the event topic and none over TCP.
+                  Without mosquitto: exit 77, or 1 with env CI set.
 """
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -57,6 +64,36 @@ def main():
     sysport = free_port()
     cmd = [cargotwin, "serve", scen, "--port", "0", "--speed", "1", "--no-camera", "--out", os.path.join(out, "session"),
            "--system", "qak:127.0.0.1:%d" % sysport, "--port-basicrobot", "0", "--port-productservice", "0", "--port-devices", "0"]
+    qextra = []
+    profile = os.path.abspath(a[a.index("--profile") + 1]) if "--profile" in a else None
+    # the names on the wire: the default profile's unless --profile
+    pdoc = json.load(open(profile or os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scenarios", "profiles", "default.json")))
+    if profile:
+        twin_doc = dict(pdoc)
+        twin_doc["contexts"] = ["127.0.0.1:%d" % free_port() for _ in pdoc.get("contexts", [])]
+        twin_profile = os.path.join(out, "twin-profile.json")
+        json.dump(twin_doc, open(twin_profile, "w"), indent=1)
+        cmd += ["--profile", twin_profile]
+        qextra += ["--profile", profile]
+    broker, mqtt_topic = None, pdoc.get("mqtt", {}).get("topic", "unibo/qak/events")
+    if "--mosquitto" in a:
+        broker_bin = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.path.exists("/usr/sbin/mosquitto") else None)
+        if not broker_bin:
+            print("mosquitto not found (scripts/setup.sh --tests installs it)")
+            return 1 if os.environ.get("CI") else 77
+        mport = free_port()
+        conf = os.path.join(out, "mosquitto.conf")
+        with open(conf, "w") as f:
+            f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
+        broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "mosquitto.log"), "w"))
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", mport), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        cmd += ["--mqtt", "127.0.0.1:%d" % mport]
+        qextra += ["--mqtt", "127.0.0.1:%d" % mport]
     srv = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=out)
     qs = None
     try:
@@ -74,7 +111,7 @@ def main():
                 base = "http://127.0.0.1:%s" % m.group(1)
         log = open(os.path.join(out, "qak-system.log"), "w")
         qs = subprocess.Popen([cargotwin, "qak-system", "--port", str(sysport), "--basicrobot", ports["basicrobot"], "--productservice",
-                               ports["productservice"], "--devices", ports["devices"], "--layout", sc.get("layout", "tf25")],
+                               ports["productservice"], "--devices", ports["devices"], "--layout", sc.get("layout", "tf25")] + qextra,
                               stdout=subprocess.DEVNULL, stderr=log)
         nreq = sum(1 for x in sc["timeline"] if x["do"] == "request_load")
         w0 = time.time()
@@ -118,19 +155,29 @@ def main():
         bus = [x for x in lines if "event" not in x and "reset" not in x]
         print("log.jsonl: %d lines, %d wire entries" % (len(lines), len(wire)))
         check(any(x.get("id") == "loadedProduct" for x in bus), "log.jsonl: the bus's loadedProduct reply")
-        check(any(x["event"] == "wire_out" and x["context"] == "system" and "msg(load_product,request,testactor,cargoservice,product(10)" in x["line"]
-                  for x in wire), "log.jsonl: the load_product line out to the system")
-        check(any(x["event"] == "wire_in" and "msg(loadedProduct,reply," in x["line"] and "slot(SLOT1)" in x["line"] for x in wire),
-              "log.jsonl: the loadedProduct line in")
-        check(any(x["event"] == "wire_in" and "msg(loadRefused,reply," in x["line"] and "refused(unknown_product)" in x["line"] for x in wire),
-              "log.jsonl: the loadRefused line in")
+        # the profile's spelling of the load request and of its two answers
+        load, actor = pdoc["load"], pdoc["cargoservice"]["actor"]
+        req = "msg(%s,request,testactor,%s,%s" % (load["request"]["name"], actor, load["request"]["payload"].replace("PID", "10"))
+        acc = load["accepted"]["payload"].replace("SLOT", pdoc.get("slots", {}).get("SLOT1", "SLOT1"))
+        word = next((w for w, r in pdoc.get("refusal_reasons", {}).items() if r == "unknown_product"), "unknown_product")
+        ref = load["refused"]["payload"].replace("REASON", word)
+        check(any(x["event"] == "wire_out" and x["context"] == "system" and req in x["line"] for x in wire),
+              "log.jsonl: the load request out to the system: " + req)
+        check(any(x["event"] == "wire_in" and ("msg(%s,reply," % load["accepted"]["name"]) in x["line"] and acc in x["line"] for x in wire),
+              "log.jsonl: the accepting reply in: %s %s" % (load["accepted"]["name"], acc))
+        check(any(x["event"] == "wire_in" and ("msg(%s,reply," % load["refused"]["name"]) in x["line"] and ref in x["line"] for x in wire),
+              "log.jsonl: the refusing reply in: %s %s" % (load["refused"]["name"], ref))
+        if broker:
+            pub = [x for x in wire if x["event"] == "wire_out" and x["context"] == "mqtt " + mqtt_topic and x["line"].startswith("msg(sonardata,")]
+            tcp = [x for x in wire if x["event"] == "wire_out" and x["context"] == "system" and x["line"].startswith("msg(sonardata,")]
+            check(len(pub) > 0 and not tcp, "log.jsonl: %d sonardata published on the broker's %s, %d over TCP to the system" % (len(pub), mqtt_topic, len(tcp)))
         check(any(x["event"] == "wire_in" and x["context"] == "basicrobot" and "moverobot" in x["line"] for x in wire),
               "log.jsonl: the system's moverobot on the basicrobot context")
         for c in ("basicrobot", "productservice", "devices"):
             check(any(x["event"] == "wire_opened" and x["context"] == c for x in wire), "log.jsonl: a connection opened on " + c)
         check(all("t" in x and "wall_us" in x and "conn" in x for x in wire), "log.jsonl: every wire entry has t, wall_us, conn")
     finally:
-        for p in (qs, srv):
+        for p in (qs, srv, broker):
             if p and p.poll() is None:
                 p.send_signal(signal.SIGTERM)
                 try:
