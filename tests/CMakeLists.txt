@@ -330,7 +330,8 @@ foreach(tc serve/soak:122 qak/catalog-reject-productservice-unavailable:59 qak/c
            qaksys/e2e-renamed:21 qaksys/e2e-default:21 serve/e2e-browser:18 catalog-golden-hashes:15
            wenv/client-plan:13 wire/course-client-twin:11 serve/qak-system:55 qakenv/commanded:49
            qak/catalog-mqtt-reject-productservice-unavailable:65 qak/catalog-renamed-mongodb-products:52
-           qak/catalog-mqtt-mongodb-products:50)
+           qak/catalog-mqtt-mongodb-products:50 qak/sonar-fault-marks:56 qak/sonar-fault-standin:56
+           qak/sonar-fault-standin-mqtt:55 serve/qak-renamed:53 serve/qak-renamed-mqtt:53 wire/mqtt-alarm:10)
   string(REPLACE ":" ";" tc ${tc})
   list(GET tc 0 tname)
   list(GET tc 1 tcost)
