@@ -167,6 +167,17 @@ else()
   set_tests_properties(serve/qak-system PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 set_tests_properties(serve/qak-system PROPERTIES TIMEOUT 240)
+# serve shows the same with the built-in cargo logic in process and loaded as a cargo-level library
+# (--system libcargo.so): the message log and the final hold, through serve's HTTP API (issue 14)
+if(CARGOTWIN_PYTHON3)
+  add_test(NAME serve/library-same COMMAND ${CARGOTWIN_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/serve/library_same.py $<TARGET_FILE:cargotwin>
+                                           $<TARGET_FILE:cargo> ${PROJECT_SOURCE_DIR}/scenarios/catalog/queue-order.json
+                                           ${CMAKE_CURRENT_BINARY_DIR}/serve-library-same --timeout 150)
+else()
+  add_test(NAME serve/library-same COMMAND sh -c "echo 'python3 not found (scripts/setup.sh --tests installs it)'; [ -n \"$CI\" ] && exit 1; exit 77")
+  set_tests_properties(serve/library-same PROPERTIES SKIP_RETURN_CODE 77)
+endif()
+set_tests_properties(serve/library-same PROPERTIES TIMEOUT 200)
 # the same through the renamed profile on both sides (qak-system --profile renamed.json, the twin
 # with a copy of it whose declared context is on a free port and is probed), over TCP only; and
 # with the events over a real mosquitto started by the test (over_wire.py --mosquitto)
