@@ -272,6 +272,8 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
   const int per_tick = std::max(1, static_cast<int>(std::lround(base_sc.config.physics_hz / base_sc.config.controller_hz)));
   const auto base_t0 = clock_type::now();
   bool base_alive = base.has_value();
+  EndReason base_end = EndReason::duration;
+  double base_end_t = 0;
   // the base waits (without using a core) while `jobs` children run, and steps only the short
   // stretch to the next fork between two of them: children, not the base, fill the cores
   const std::size_t child_limit = static_cast<std::size_t>(std::max(1, opt.jobs));
@@ -298,7 +300,9 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
         const double t = base->time();
         for (auto& v : vars) {
           if (!v.forkable || v.state != Var::State::waiting) continue;
-          bool due = base->done();
+          // at the base's end every variant not forked yet goes on from there, but for an end that
+          // depends on the base's own expectations (quiet_after_failure): those run from scratch
+          bool due = base->done() && base->end_reason() != EndReason::quiet_after_failure;
           for (auto& w : v.watch) due = w.due_by(log, t) || due;
           if (!due) continue;
           while (running >= child_limit) {
@@ -322,6 +326,8 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
       }
       if (base->done()) {
         // every forkable variant has been forked by now (at the end at the latest)
+        base_end = base->end_reason();
+        base_end_t = base->time();
         RunResult r = base->finish();
         res.base_wall_s = std::chrono::duration<double>(clock_type::now() - base_t0).count();
         write_outputs(base_sc, r, base_dir);
@@ -337,9 +343,10 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
     // the variants that cannot fork (or came too late), from scratch
     for (auto& v : vars)
       if (v.state == Var::State::waiting && running < static_cast<std::size_t>(std::max(1, opt.jobs)) && !g_fork_interrupt.load()) {
-        if (v.forkable) {  // never due and the base is gone: cannot happen, but never silently
+        if (v.forkable) {  // never due before the base ended after its own failure (quiet_after_failure)
           v.forkable = false;
-          v.o.why_not = "the base ended before it could be forked";
+          v.o.why_not = "the base ended (" + std::string(to_string(base_end)) + ") at t=" + std::to_string(base_end_t) +
+                        " before this variant's differing action was due";
         }
         start_scratch(v);
       }

@@ -18,6 +18,8 @@
 // much of the past as it can. Children run in parallel, at most `jobs` of them; the base waits for
 // a free one before each fork (with jobs = 1 it waits for each child), so it adds only the short
 // stretches of simulation between two forks.
+// A base that ends quiet_after_failure (an end its own expectations decide) is forked no more: the
+// variants not forked by then run from scratch.
 // A variant that cannot fork runs from scratch (`cargotwin run`, like a batch) and says why. A
 // child that finds out it came too late (Run::rebase refuses: exit 4) is run again from scratch.
 // Each run is killed after timeout_s of wall time (for a child: from its fork).

@@ -21,8 +21,8 @@ inline double tr6(double t) { return std::round(t * 1e6) / 1e6; }
 // the same words as the built-in cargoservice's (hold/request.hpp)
 using hold::Outcome;
 using hold::to_string;
-// why a run ended (report.json's end_reason)
-enum class EndReason { duration, idle, failed, interrupted, wall_limit };
+// why a run ended (report.json's end_reason; docs/SCENARIOS.md, "How a run ends")
+enum class EndReason { duration, idle, failed, interrupted, wall_limit, quiet_after_failure };
 inline const char* to_string(EndReason e) {
   switch (e) {
     case EndReason::duration: return "duration";
@@ -30,6 +30,7 @@ inline const char* to_string(EndReason e) {
     case EndReason::failed: return "failed";
     case EndReason::interrupted: return "interrupted";
     case EndReason::wall_limit: return "wall_limit";
+    case EndReason::quiet_after_failure: return "quiet_after_failure";
   }
   return "duration";
 }

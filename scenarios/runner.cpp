@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -31,6 +32,11 @@
 namespace cargotwin::scenarios {
 
 namespace {
+
+// quiet after a failure (docs/SCENARIOS.md, "How a run ends"): at least this long with nothing
+// happening, checked every quiet_check_s of simulated time
+constexpr double quiet_min_s = 10;
+constexpr double quiet_check_s = 5;
 
 // the scenario's client: sends load requests and keeps the replies
 class Client final : public sim::Actor {
@@ -143,6 +149,17 @@ struct Run::Impl {
   double idle_since = -1;
   std::vector<sim::Message> hold_changes;
 
+  // the quiet after a failure (EndReason::quiet_after_failure; docs/SCENARIOS.md, "How a run
+  // ends"): the last time anything happened (a message but the sonar's readings, an action fired,
+  // the robot, its gripper or a container moving), how much of the log was read for it, and
+  // whether a tick has come at which a run of another timeline or other expectations from the
+  // same past could have ended so (Run::rebase must then refuse such a variant)
+  double last_event_t = 0;
+  std::size_t quiet_log_seen = 0;
+  bool quiet_tick_seen = false;
+  double quiet_s = 10;
+  std::uint64_t quiet_check_every = 1;  // physics steps between two checks (a tick on whole 5 s)
+
   EndReason end_reason = EndReason::duration;
   std::uint64_t step = 0;
   bool done = false;
@@ -196,6 +213,12 @@ struct Run::Impl {
       if (!(n >= 0.5) || !std::isfinite(n)) throw std::runtime_error(std::string(who) + ": period_s() " + std::to_string(period_s) + " s is shorter than the physics step");
       return static_cast<std::uint64_t>(std::max(1L, std::lround(n)));
     };
+    // longer than the longest wait the scenario gives the system (productservice's answer)
+    quiet_s = std::max(quiet_min_s, 2 * cfg.product_timeout_s);
+    {
+      const double ticks_per_s = cfg.physics_hz / static_cast<double>(clock.per_tick);
+      quiet_check_every = clock.per_tick * static_cast<std::uint64_t>(std::max(1L, std::lround(quiet_check_s * ticks_per_s)));
+    }
     motion_every = every(motion->period_s(), "the motion layer");
     system_every = every(system->period_s(), "the system under test");
 
@@ -233,6 +256,7 @@ struct Run::Impl {
   void fire(const ActionDef& a, double t) {
     // on the log's clock (rounded like every logged time), so a message of the same tick is not before it
     if (!a.id.empty()) res.record.action_times[a.id] = tr6(t);
+    last_event_t = t;
     if (is_fault(a.kind)) {
       apply_fault(a, t, {hw, products, sc.duration_s}, timeline);
       if (a.kind == ActionKind::push_robot) monitor->pushed(t);
@@ -310,6 +334,62 @@ struct Run::Impl {
     return false;
   }
 
+  // the twin at rest: the robot and its wheels still and commanded still, no gripper stroke, no
+  // container moving (a run with nothing happening, whatever it waits for)
+  bool at_rest() const {
+    const auto tr = hw.robot().truth();
+    if (!(tr.speed_mps < 0.01 && std::abs(tr.omega_rad_s) < 0.01 && std::abs(tr.wheel_rad_s[0]) < 0.05 && std::abs(tr.wheel_rad_s[1]) < 0.05))
+      return false;
+    if (cmd.wheel_left_rad_s != 0 || cmd.wheel_right_rad_s != 0) return false;
+    if (hw.gripper_state() == sim::GripperState::taking || hw.gripper_state() == sim::GripperState::releasing) return false;
+    for (const auto& c : hw.containers())
+      if (c.present && hw.place(c).where == hold::ContainerPlace::moving) return false;
+    return true;
+  }
+
+  // the requests as report.json has them (times on the log's clock)
+  std::vector<RequestRecord> request_records() const {
+    std::vector<RequestRecord> out;
+    for (auto q : obs->records(request_ids)) {
+      q.t_request = tr6(q.t_request);
+      q.t_decided = q.t_decided < 0 ? -1 : tr6(q.t_decided);
+      q.t_done = q.t_done < 0 ? -1 : tr6(q.t_done);
+      out.push_back(q);
+    }
+    return out;
+  }
+
+  // the verdict is decided, whatever comes later: an invariant broken, or an expectation whose
+  // failure has a time that has passed (a request that ended otherwise, a deadline or a message
+  // window gone by, a message too many, a halt missed: expect.hpp's t_fail), judged on the record
+  // as it stands
+  bool failed_for_good(double t) {
+    if (!res.record.violations.empty()) return true;
+    RunRecord& rec = res.record;
+    rec.log = bus.log();
+    for (auto& m : rec.log) m.t = tr6(m.t);
+    rec.requests = request_records();
+    rec.sim_time_s = tr6(t);
+    const auto results = evaluate_all(sc.expect, rec);
+    rec.log = {};
+    rec.requests = {};
+    rec.sim_time_s = 0;
+    return std::any_of(results.begin(), results.end(), [&](const ExpectationResult& e) { return !e.passed && e.t_fail >= 0 && e.t_fail < t - 1e-6; });
+  }
+
+  // quiet after a failure: the run has failed for good, nothing has happened for quiet_s, nothing
+  // is queued on the bus and nothing on the timeline fires by the clock; checked on whole
+  // quiet_check_s (a function of the step, the same in a forked run and one from t = 0)
+  bool quiet_after_failure(double t) {
+    const auto& log = bus.log();
+    for (; quiet_log_seen < log.size(); ++quiet_log_seen)
+      if (log[quiet_log_seen].id != "sonardata") last_event_t = std::max(last_event_t, log[quiet_log_seen].t);
+    if (!at_rest()) last_event_t = t;
+    if (step % quiet_check_every != 0 || t - last_event_t < quiet_s - 1e-9 || !bus.idle()) return false;
+    quiet_tick_seen = true;  // what follows depends on the timeline and the expectations
+    return timeline.waits_only_on_messages() && failed_for_good(t);
+  }
+
   // the rendering hooks of a controller tick: snapshots at hold changes, frames
   void tick_hooks(double t) {
     // hold-changing messages: hand the scene to the snapshot hook
@@ -385,6 +465,7 @@ struct Run::Impl {
       if (opt.record_samples) res.record.samples.push_back(sample(t));
       tick_hooks(t);
       if (sc.stop_when_idle && idle_at(t)) return end(EndReason::idle);
+      if (sc.stop_when_idle && quiet_after_failure(t)) return end(EndReason::quiet_after_failure);
       progress(t);
       if (opt.interrupt && opt.interrupt->load()) {
         res.interrupted = true;
@@ -419,7 +500,13 @@ struct Run::Impl {
     if (finished) throw std::logic_error("Run::rebase after finish()");
     if (const std::string d = start_difference(sc, v); !d.empty()) throw std::invalid_argument(d);
     if (v.seed != res.seed) throw std::invalid_argument("the variant's seed " + std::to_string(v.seed) + " is not this run's " + std::to_string(res.seed));
-    const auto plan = timeline.plan_rebase(v.timeline, differing_actions(sc, v), bus.log());
+    const auto differ = differing_actions(sc, v);
+    // a run of the variant from t = 0 could have ended at a quiet tick already passed here, unless
+    // an `at` action of its own was still to come there (then its timeline was not waiting)
+    if (quiet_tick_seen && std::none_of(differ.begin(), differ.end(), [&](std::size_t i) { return v.timeline[i].at_s.has_value(); }))
+      throw std::invalid_argument("this run was quiet for " + std::to_string(quiet_s) + " s before t=" + std::to_string(clock.time(step)) +
+                                  ", where a run of the variant (no differing `at` action to come) could have ended (quiet_after_failure)");
+    const auto plan = timeline.plan_rebase(v.timeline, differ, bus.log());
     sc = v;  // cfg refers to sc.config: the same member, equal values
     timeline.apply_rebase(sc.timeline, plan);
     wall0 = std::chrono::steady_clock::now();
@@ -435,12 +522,7 @@ struct Run::Impl {
     rec.end_reason = end_reason;
     rec.log = bus.log();
     for (auto& m : rec.log) m.t = tr6(m.t);
-    for (auto q : obs->records(request_ids)) {
-      q.t_request = tr6(q.t_request);
-      q.t_decided = q.t_decided < 0 ? -1 : tr6(q.t_decided);
-      q.t_done = q.t_done < 0 ? -1 : tr6(q.t_done);
-      rec.requests.push_back(q);
-    }
+    rec.requests = request_records();
     for (const auto& w : ports->warnings()) res.warnings.push_back(w);
     monitor->finish(rec.sim_time_s, rec.requests);
     // the final state, from ground truth
@@ -463,6 +545,7 @@ Run::Run(const ScenarioDef& sc, const RunOptions& opt) : impl_(std::make_unique<
 Run::~Run() = default;
 bool Run::step() { return impl_->step_once(); }
 bool Run::done() const { return impl_->done; }
+EndReason Run::end_reason() const { return impl_->end_reason; }
 double Run::time() const { return impl_->clock.time(impl_->step); }
 void Run::inject(ActionDef a) {
   if (impl_->finished) throw std::logic_error("Run::inject after finish()");
@@ -478,6 +561,9 @@ std::size_t Run::forget_log(std::size_t keep) {
   // the messages the timeline's triggers have not counted yet stay
   const std::size_t n = I.bus.forget(std::max(keep, I.bus.log().size() - I.timeline.log_seen()));
   I.timeline.log_forgotten(n);
+  // the quiet rule's reading of the log: one it had not read counts as something that happened
+  if (n > I.quiet_log_seen) I.last_event_t = I.clock.time(I.step);
+  I.quiet_log_seen -= std::min(n, I.quiet_log_seen);
   return n;
 }
 sim::SceneView Run::scene() const { return impl_->hw.scene(impl_->hud()); }

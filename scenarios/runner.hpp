@@ -9,6 +9,10 @@
 // and checks the invariants.
 //
 // inputs : a validated ScenarioDef and RunOptions.
+// The end (scenario.stop_when_idle, on by default): idle (the work done, the robot at HOME), or
+// quiet_after_failure: the verdict already failed for good and nothing happened for a while
+// (docs/SCENARIOS.md, "How a run ends"); else at duration_s.
+//
 // outputs: RunResult (the RunRecord, expectation results, final hash); write_outputs() writes
 //          report.json, events.jsonl, trace.csv, junit.xml into a folder, each through a temporary
 //          file renamed when complete, report.json last.
@@ -104,6 +108,7 @@ class Run {
   // false once the run has ended (duration, idle, failure, interrupt): then only finish() is left
   bool step();
   bool done() const;
+  EndReason end_reason() const;  // why it ended, once done()
   double time() const;  // simulated time of the next step, s
 
   // an action fired at the next controller tick through the timeline, the same code as the
@@ -115,7 +120,9 @@ class Run {
   // that differ from this run's take their place, and the wall clock (wall_time_s, wall_limit_s)
   // starts again. Exact only while the past is shared, so it refuses (std::invalid_argument, saying
   // why) a variant that differs from t = 0 (scenarios::start_difference), a differing action that
-  // has fired here, or one whose variant would have fired by the last controller tick already.
+  // has fired here, or one whose variant would have fired by the last controller tick already, and
+  // one that a run from t = 0 might have ended already (quiet_after_failure: this run was quiet
+  // long enough at some tick and the variant had no `at` action of its own still to come).
   void rebase(const ScenarioDef& variant);
 
   // a run that goes on for hours (`cargotwin serve`, which writes the log to a file as it goes):

@@ -62,6 +62,11 @@ bool Timeline::spent() const {
   return ends_.empty() && std::all_of(pend_.begin(), pend_.end(), [](const Pending& p) { return p.fired; });
 }
 
+bool Timeline::waits_only_on_messages() const {
+  return ends_.empty() &&
+         std::all_of(pend_.begin(), pend_.end(), [](const Pending& p) { return p.fired || (p.a->by_message() && !p.a->at_s && p.due < 0); });
+}
+
 Timeline::Rebase Timeline::plan_rebase(const std::vector<ActionDef>& variant, const std::vector<std::size_t>& differ,
                                        const std::vector<sim::Message>& log) const {
   Rebase r;

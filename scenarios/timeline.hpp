@@ -54,6 +54,9 @@ class Timeline {
   std::vector<const ActionDef*> tick(double t, const std::vector<sim::Message>& log, const std::vector<WorldEvent>& world = {});
 
   bool spent() const;                   // every action fired and no end left
+  // nothing left that fires by the clock alone: no end left, and every action not fired waits for
+  // a message (or world event) it has not seen its nth of yet
+  bool waits_only_on_messages() const;
   // the log's messages counted so far; after the log's owner dropped its n oldest (Run::forget_log,
   // never ones not yet counted), log_forgotten(n) keeps the count pointing at the same message
   std::size_t log_seen() const { return log_seen_; }

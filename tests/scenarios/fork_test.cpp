@@ -87,6 +87,62 @@ TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant fi
   CHECK(fs::exists(out / "base" / "report.json"));
 }
 
+namespace {
+
+// a crate on the way to the IOPort as the robot sets off, for a varied while (the six drawn with
+// seeds 1..6: 1.4 s, then 4.1 to 6.4 s; the catalog's 2.5 s is waited out, 3.6 s is not): a short
+// one the robot waits out, a long one fails the request (path_blocked_to_ioport, for good). r2
+// comes only after a stored container: a passed variant ends idle, a failed one (its timeline
+// never spent) ends quiet_after_failure, the same in a forked run and one from t = 0
+const char* blocked_text = R"({ "name": "fq", "seed": 1, "duration_s": 120, "layout": "tf25",
+  "products": [ { "productId": 31, "name": "pallet-31", "weight": 120 } ],
+  "timeline": [
+    { "id": "r1", "at": 0.5, "do": "request_load", "pid": 31 },
+    { "id": "d1", "at": 0.5, "do": "deliver_container", "pid": 31 },
+    { "id": "b1", "on": "move_product", "delay": 0.5, "do": "block_cell", "cell": [0, 2], "duration_s": 2.5 },
+    { "id": "r2", "on": "movedProduct", "nth": 1, "delay": 1, "do": "request_load", "pid": 77 } ],
+  "expect": [ { "request": "r1", "outcome": "loaded", "slot": "SLOT1" }, { "request": "r2", "outcome": "rejected" } ] })";
+
+}  // namespace
+
+TEST_CASE("a forked sweep whose failed variants end quiet_after_failure: each equals its variant run from t = 0", "[fork][sweep][cli]") {
+  const auto dir = scratch("fork-quiet");
+  std::ofstream(dir / "s.json") << blocked_text;
+  const auto out = dir / "out";
+  const int runs = 6;
+  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs " + std::to_string(runs) +
+                          " --same-seed --fork -j2 --vary /timeline/2/duration_s=0.5:7 --out " + out.string());
+  REQUIRE((rc == 0 || rc == 1));
+  const json s = json::parse(slurp(out / "sweep.json"));
+  REQUIRE(s["variants"].size() == static_cast<std::size_t>(runs));
+  CHECK(s["fork"]["forked"] == runs);
+  const auto ref = dir / "ref";
+  const int brc = sh_quiet(bin + " batch " + (out / "variants").string() + " -j2 --out " + ref.string());
+  REQUIRE((brc == 0 || brc == 1));
+  int quiet = 0, passed = 0;
+  for (const auto& v : s["variants"]) {
+    const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
+    INFO(name << " " << v.dump());
+    const auto a = out / name, b = ref / name;
+    REQUIRE(fs::exists(a / "report.json"));
+    REQUIRE(fs::exists(b / "report.json"));
+    CHECK(slurp(a / "events.jsonl") == slurp(b / "events.jsonl"));
+    CHECK(slurp(a / "trace.csv") == slurp(b / "trace.csv"));
+    const json ra = report_without_wall(a / "report.json"), rb = report_without_wall(b / "report.json");
+    CHECK(ra["state_hash"] == rb["state_hash"]);
+    CHECK(ra["end_reason"] == rb["end_reason"]);
+    CHECK(ra == rb);
+    if (rb["end_reason"] == "quiet_after_failure") {
+      ++quiet;
+      CHECK_FALSE(rb["passed"].get<bool>());
+      CHECK(rb["sim_time_s"].get<double>() < 60);
+    }
+    if (rb["passed"].get<bool>()) ++passed;
+  }
+  CHECK(quiet > 0);   // some waited too long and failed
+  CHECK(passed > 0);  // some waited the crate out
+}
+
 TEST_CASE("a sweep whose variants differ from t = 0 runs them from scratch and says why", "[fork][sweep][cli]") {
   const auto dir = scratch("fork-refused");
   std::ofstream(dir / "s.json") << scenario_text;

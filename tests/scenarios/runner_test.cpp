@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -165,4 +166,58 @@ TEST_CASE("a wheel-level controller of version 1 still runs in the twin in place
   const auto rep = nlohmann::json::parse(slurp(dir / "out" / "report.json"));
   CHECK(rep["final"]["robot"]["y_m"].get<double>() > 0.25 + 0.3);
   CHECK(exit_status(bin + " run " + f.string() + " --quiet --controller /nonexistent.so --out " + (dir / "out2").string() + " 2>/dev/null") == 2);
+}
+
+namespace {
+
+// the pickup pose blocked for good before the move: the request fails path_blocked_to_ioport and
+// the robot goes HOME. An `on` action that never fires keeps the timeline from being spent (so the
+// run is never idle); `expect` is spliced in
+std::string blocked_pickup(bool stop_when_idle, const std::string& expect) {
+  return std::string(R"({ "name": "blocked", "duration_s": 120, "stop_when_idle": )") + (stop_when_idle ? "true" : "false") +
+         R"(, "layout": "tf25",
+    "products": [ { "productId": 31, "name": "pallet-31", "weight": 120 } ],
+    "timeline": [ { "id": "b1", "at": 0.2, "do": "block_cell", "cell": [0, 4] },
+                  { "id": "r1", "at": 0.5, "do": "request_load", "pid": 31 },
+                  { "id": "d1", "at": 0.5, "do": "deliver_container", "pid": 31 },
+                  { "id": "r2", "on": "movedProduct", "nth": 1, "delay": 1, "do": "request_load", "pid": 31 } ],
+    "expect": [ )" + expect + " ] }";
+}
+
+}  // namespace
+
+TEST_CASE("a run that has failed for good ends once the twin is quiet (quiet_after_failure), with the verdict it would have had", "[runner][physics]") {
+  const std::string fails = R"({ "request": "r1", "outcome": "loaded", "slot": "SLOT1" }, { "message": "slot_changed", "payload": "SLOT1,free", "count": 1 })";
+  const auto early = run_scenario(parse_scenario(nlohmann::json::parse(blocked_pickup(true, fails)), "blocked.json"));
+  const auto full = run_scenario(parse_scenario(nlohmann::json::parse(blocked_pickup(false, fails)), "blocked.json"));
+  REQUIRE_FALSE(full.passed);
+  CHECK(full.record.end_reason == EndReason::duration);
+  CHECK_FALSE(early.passed);
+  CHECK(early.record.end_reason == EndReason::quiet_after_failure);
+  INFO("ended at t=" << early.record.sim_time_s);
+  CHECK(early.record.sim_time_s < 60);
+  // the request's failure is older than the quiet stretch (10 s at least), on a whole 5 s
+  REQUIRE(early.record.requests.size() == 1);
+  CHECK(early.record.requests[0].outcome == Outcome::failed);
+  CHECK(early.record.sim_time_s >= early.record.requests[0].t_done + 10);
+  CHECK(std::fmod(early.record.sim_time_s, 5.0) == Approx(0).margin(1e-6));
+  // the same past: its events are the first lines of the full run's, and every expectation is judged alike
+  const std::string e = events_jsonl(early.record), f = events_jsonl(full.record);
+  CHECK(f.compare(0, e.size(), e) == 0);
+  REQUIRE(early.expectations.size() == full.expectations.size());
+  for (std::size_t i = 0; i < early.expectations.size(); ++i) {
+    CHECK(early.expectations[i].passed == full.expectations[i].passed);
+    CHECK(early.expectations[i].detail == full.expectations[i].detail);
+  }
+  CHECK(report_json(parse_scenario(nlohmann::json::parse(blocked_pickup(true, fails)), "blocked.json"), early).find("\"end_reason\": \"quiet_after_failure\"") !=
+        std::string::npos);
+}
+
+TEST_CASE("a run that has not failed goes on while quiet, to its duration (quiet_after_failure never ends a passing run)", "[runner][physics]") {
+  // the same day, expected as it goes: nothing has failed, and r2's trigger never comes
+  const auto r = run_scenario(parse_scenario(
+      nlohmann::json::parse(blocked_pickup(true, R"({ "request": "r1", "outcome": "failed", "reason": "path_blocked_to_ioport" })")), "blocked.json"));
+  CHECK(r.passed);
+  CHECK(r.record.end_reason == EndReason::duration);
+  CHECK(r.record.sim_time_s == Approx(120));
 }
