@@ -230,3 +230,44 @@ TEST_CASE("Run::rebase refuses a variant whose differing action has fired, or wo
   while (run4.time() < 7.5) run4.step();
   CHECK_THROWS_AS(run4.rebase(sooner), std::invalid_argument);  // its noise would have come at 7
 }
+
+TEST_CASE("Run::rebase refuses a variant that a run from t = 0 could have ended quiet_after_failure already", "[fork]") {
+  // the crate stays 9 s: r1 fails at ~9 s and the robot stands at HOME from then on. The base
+  // expects that (it has not failed, and runs on); its ticks at 20 and 25 s are quiet ones
+  json base = json::parse(blocked_text);
+  base["timeline"][2]["duration_s"] = 9;
+  base["expect"] = json::array({{{"request", "r1"}, {"outcome", "failed"}, {"reason", "path_blocked_to_ioport"}}});
+  json v = base;
+  v["name"] = "strict";
+  v["expect"] = json::array({{{"request", "r1"}, {"outcome", "loaded"}}});
+  const auto b = parse_scenario(base, "<base>"), strict = parse_scenario(v, "<strict>");
+  // from t = 0 the strict one has failed for good and ends at a quiet tick before 26 s
+  const auto alone = run_scenario(strict);
+  CHECK(alone.record.end_reason == EndReason::quiet_after_failure);
+  CHECK(alone.record.sim_time_s < 26);
+  Run run(b);
+  while (run.time() < 26.0 && run.step()) {
+  }
+  REQUIRE_FALSE(run.done());
+  CHECK_THROWS_AS(run.rebase(strict), std::invalid_argument);
+
+  // with an `at` action of its own still to come its timeline was not waiting at those ticks: it
+  // forks, and ends as the run from t = 0 does
+  base["timeline"].push_back({{"id", "late"}, {"at", 60}, {"do", "request_load"}, {"pid", 77}});
+  v["timeline"] = base["timeline"];
+  v["timeline"][4]["at"] = 70;
+  const auto b2 = parse_scenario(base, "<base2>"), strict2 = parse_scenario(v, "<strict2>");
+  Run run2(b2);
+  while (run2.time() < 26.0 && run2.step()) {
+  }
+  REQUIRE_NOTHROW(run2.rebase(strict2));
+  while (run2.step()) {
+  }
+  const auto r2 = run2.finish();
+  const auto r = run_scenario(strict2);
+  CHECK(r.record.end_reason == EndReason::quiet_after_failure);
+  CHECK(r2.record.end_reason == r.record.end_reason);
+  CHECK(r2.record.sim_time_s == r.record.sim_time_s);
+  CHECK(events_jsonl(r2.record) == events_jsonl(r.record));
+  CHECK(r2.state_hash == r.state_hash);
+}
