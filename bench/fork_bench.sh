@@ -99,6 +99,9 @@ MEAN_FORK_T=$(jq '[.variants[].fork.t // empty] | add / length | . * 10 | round 
 # the median wall time of one variant, passed and failed ones apart (a failed run renders its evidence)
 med() { jq "[.variants[] | select(.passed == $2) | .wall_time_s] | sort | if length == 0 then \"n/a\" else .[length / 2 | floor] end" "$TMP/$1/sweep.json"; }
 S_MED_P=$(med scratch true); S_MED_F=$(med scratch false); F_MED_P=$(med fork true); F_MED_F=$(med fork false)
+# how the failed variants ended (end_reason: quiet_after_failure spares them the rest of the day)
+ends() { jq -r '[.variants[] | select(.passed == false) | .end_reason] | group_by(.) | map("\(length) \(.[0])") | if length == 0 then "none" else join(", ") end' "$TMP/$1/sweep.json"; }
+S_ENDS=$(ends scratch); F_ENDS=$(ends fork)
 verdict() { awk -v x="$1" -v lim="$2" 'BEGIN { print (x >= lim) ? "**met**" : "**not met**" }'; }
 mib() { awk -v k="$1" 'BEGIN { printf("%.1f", k / 1024) }'; }
 
@@ -123,6 +126,7 @@ Load while measuring (\`uptime\`): at the start \`$UPTIME_START\`; at the end \`
 | variants passed | $S_PASS / $RUNS | $F_PASS / $RUNS | |
 | one passed variant's wall time (median), s | $S_MED_P | $F_MED_P | |
 | one failed variant's wall time (median; it renders its failure evidence, the same work in both), s | $S_MED_F | $F_MED_F | |
+| how the failed variants ended (end_reason) | $S_ENDS | $F_ENDS | |
 
 Forked: $FORKED of $RUNS variants, on average at t = $MEAN_FORK_T s; the base's own run took $BASE_WALL s of wall time
 (mostly waiting for a free job). Identical verdicts: $SAME_VERDICTS / $RUNS; events.jsonl byte-identical:
