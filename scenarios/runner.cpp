@@ -38,6 +38,13 @@ namespace {
 constexpr double quiet_min_s = 10;
 constexpr double quiet_check_s = 5;
 
+// whether an expectation reads the sonar's readings in the log
+bool names_sonardata(const std::vector<ExpectDef>& expect) {
+  return std::any_of(expect.begin(), expect.end(), [](const ExpectDef& e) {
+    return e.message.message == "sonardata" || e.halts.after == "sonardata" || e.halts.until == "sonardata";
+  });
+}
+
 // the scenario's client: sends load requests and keeps the replies
 class Client final : public sim::Actor {
  public:
@@ -156,6 +163,10 @@ struct Run::Impl {
   // same past could have ended so (Run::rebase must then refuse such a variant)
   double last_event_t = 0;
   std::size_t quiet_log_seen = 0;
+  // the log as the expectations read it, kept as it grows: without the sonar's readings (20 a
+  // second: a copy of the whole log at every check would grow with the run) unless one names them
+  std::vector<sim::Message> judged_log;
+  bool judge_sonardata = false;
   bool quiet_tick_seen = false;
   double quiet_s = 10;
   std::uint64_t quiet_check_every = 1;  // physics steps between two checks (a tick on whole 5 s)
@@ -213,6 +224,7 @@ struct Run::Impl {
       if (!(n >= 0.5) || !std::isfinite(n)) throw std::runtime_error(std::string(who) + ": period_s() " + std::to_string(period_s) + " s is shorter than the physics step");
       return static_cast<std::uint64_t>(std::max(1L, std::lround(n)));
     };
+    judge_sonardata = names_sonardata(sc.expect);
     // longer than the longest wait the scenario gives the system (productservice's answer)
     quiet_s = std::max(quiet_min_s, 2 * cfg.product_timeout_s);
     {
@@ -366,12 +378,11 @@ struct Run::Impl {
   bool failed_for_good(double t) {
     if (!res.record.violations.empty()) return true;
     RunRecord& rec = res.record;
-    rec.log = bus.log();
-    for (auto& m : rec.log) m.t = tr6(m.t);
+    std::swap(rec.log, judged_log);
     rec.requests = request_records();
     rec.sim_time_s = tr6(t);
     const auto results = evaluate_all(sc.expect, rec);
-    rec.log = {};
+    std::swap(rec.log, judged_log);
     rec.requests = {};
     rec.sim_time_s = 0;
     return std::any_of(results.begin(), results.end(), [&](const ExpectationResult& e) { return !e.passed && e.t_fail >= 0 && e.t_fail < t - 1e-6; });
@@ -382,8 +393,13 @@ struct Run::Impl {
   // quiet_check_s (a function of the step, the same in a forked run and one from t = 0)
   bool quiet_after_failure(double t) {
     const auto& log = bus.log();
-    for (; quiet_log_seen < log.size(); ++quiet_log_seen)
-      if (log[quiet_log_seen].id != "sonardata") last_event_t = std::max(last_event_t, log[quiet_log_seen].t);
+    for (; quiet_log_seen < log.size(); ++quiet_log_seen) {
+      const sim::Message& m = log[quiet_log_seen];
+      if (m.id != "sonardata") last_event_t = std::max(last_event_t, m.t);
+      if (m.id == "sonardata" && !judge_sonardata) continue;
+      judged_log.push_back(m);
+      judged_log.back().t = tr6(m.t);
+    }
     if (!at_rest()) last_event_t = t;
     if (step % quiet_check_every != 0 || t - last_event_t < quiet_s - 1e-9 || !bus.idle()) return false;
     quiet_tick_seen = true;  // what follows depends on the timeline and the expectations
@@ -509,6 +525,16 @@ struct Run::Impl {
     const auto plan = timeline.plan_rebase(v.timeline, differ, bus.log());
     sc = v;  // cfg refers to sc.config: the same member, equal values
     timeline.apply_rebase(sc.timeline, plan);
+    if (names_sonardata(sc.expect) != judge_sonardata) {
+      // the variant's expectations read the log otherwise: its copy again, as a run of it keeps it
+      judge_sonardata = !judge_sonardata;
+      judged_log.clear();
+      for (std::size_t i = 0; i < quiet_log_seen; ++i)
+        if (judge_sonardata || bus.log()[i].id != "sonardata") {
+          judged_log.push_back(bus.log()[i]);
+          judged_log.back().t = tr6(judged_log.back().t);
+        }
+    }
     wall0 = std::chrono::steady_clock::now();
   }
 
