@@ -219,7 +219,64 @@ struct DrawItem {
   GLuint texture = 0;   // label texture
   double depth = 0;     // view depth of the centre, for sorting
   size_t order = 0;     // scene order, the tie-breaker
+  enum Part : std::uint8_t { body, halo, label, rod, dot } part = body;  // which of its source's items
 };
+
+// everything that decides the pixels an item draws (its place in the drawing order follows from
+// depth and order)
+bool same_item(const DrawItem& a, const DrawItem& b) {
+  return a.mesh == b.mesh && a.model.m == b.model.m && a.color.r == b.color.r && a.color.g == b.color.g &&
+         a.color.b == b.color.b && a.color.a == b.color.a && a.features == b.features && a.mark == b.mark &&
+         a.casts == b.casts && a.floor == b.floor && a.receives == b.receives && a.texture == b.texture &&
+         a.depth == b.depth && a.order == b.order && a.part == b.part;
+}
+
+// an item's identity from frame to frame: its source's place in the scene and its part of it
+std::uint64_t key_of(const DrawItem& it) { return (static_cast<std::uint64_t>(it.order) << 3) | it.part; }
+
+// a rectangle of window pixels, GL's way up (row 0 at the bottom): [x0, x1) x [y0, y1)
+struct Rect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool empty() const { return x0 >= x1 || y0 >= y1; }
+  long area() const { return empty() ? 0 : static_cast<long>(x1 - x0) * (y1 - y0); }
+};
+Rect unite(const Rect& a, const Rect& b) {
+  if (a.empty()) return b;
+  if (b.empty()) return a;
+  return {std::min(a.x0, b.x0), std::min(a.y0, b.y0), std::max(a.x1, b.x1), std::max(a.y1, b.y1)};
+}
+bool near_each_other(const Rect& a, const Rect& b, int gap) {
+  return a.x0 <= b.x1 + gap && b.x0 <= a.x1 + gap && a.y0 <= b.y1 + gap && b.y0 <= a.y1 + gap;
+}
+
+// the window pixels that points (hold frame) can touch once projected, with a margin of 2 px for
+// anti-aliased edges and rounding, clipped to the window; the whole window when a point is behind
+// the eye or not finite (the projection then says nothing)
+template <class Points>
+Rect window_rect(const Mat4& view_proj, const Points& pts, int w, int h) {
+  const Rect whole{0, 0, w, h};
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Vec3& p : pts) {
+    const auto c = view_proj.transform4(p);
+    if (!(c[3] > 1e-6) || !std::isfinite(c[0]) || !std::isfinite(c[1])) return whole;
+    const double x = (c[0] / c[3] * 0.5 + 0.5) * w, y = (c[1] / c[3] * 0.5 + 0.5) * h;
+    x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  }
+  if (x1 < x0) return {};
+  const double m = 2.0;
+  Rect r{static_cast<int>(std::floor(std::max(x0 - m, 0.0))), static_cast<int>(std::floor(std::max(y0 - m, 0.0))),
+         static_cast<int>(std::ceil(std::min(x1 + m, double(w)))), static_cast<int>(std::ceil(std::min(y1 + m, double(h))))};
+  return r.empty() ? Rect{} : r;
+}
+
+// the corners of a mesh's local bounds (the unit cube, flat for the quad and the disc) placed by a model
+std::array<Vec3, 8> placed_corners(MeshId mesh, const Mat4& model) {
+  const bool flat = mesh == MeshId::quad || mesh == MeshId::disc;
+  std::array<Vec3, 8> c;
+  for (int i = 0; i < 8; ++i)
+    c[i] = model.transform_point({(i & 1) ? 1.0 : -1.0, (i & 2) ? 1.0 : -1.0, flat ? 0.0 : (i & 4) ? 1.0 : -1.0});
+  return c;
+}
 
 // 3x3 inverse-transpose of a model matrix's linear part (the normal matrix), column-major
 std::array<float, 9> normal_matrix(const Mat4& m) {
@@ -390,17 +447,50 @@ class OsMesaRenderer final : public Renderer::Impl {
   bool available() const override { return true; }
   std::string info() const override { return info_; }
 
-  Image render(const sim::SceneView& scene, const std::string& camera) override {
+  // Only what changed is drawn again. A pixel's colour depends only on the items that cover it,
+  // drawn in their order (depth, then scene order: the same for the items that did not change) with
+  // per-pixel tests and blends: where no changed item (as it was and as it is), nor its shadow,
+  // falls, the last frame's pixel is the pixel. The changed regions are cleared and drawn whole
+  // (every item, clipped by the scissor), and only they are read back. The whole picture is drawn
+  // for the first frame, another camera or grid, with anti-aliasing, and when the changes cover
+  // most of it. render_bench --hashes checks the pixels against drawing every frame in full.
+  void render(const sim::SceneView& scene, const std::string& camera, Image& out) override {
+    draw_frame(scene, camera);
+    out.width = rgb_.width;
+    out.height = rgb_.height;
+    out.rgb.assign(rgb_.rgb.begin(), rgb_.rgb.end());
+  }
+
+  // the frame into rgb_
+  void draw_frame(const sim::SceneView& scene, const std::string& camera) {
     // nothing drawn has changed since the last frame (a robot at rest, a pause): the last
-    // read-back is still the picture; only the HUD (drawn by the caller) differs
-    if (!rgba_.empty() && camera == last_camera_ && same_drawing(scene, last_scene_)) return flip(rgba_);
+    // picture stands; only the HUD (drawn by the caller) differs
+    if (!rgba_.empty() && camera == last_camera_ && same_drawing(scene, last_scene_)) return;
     make_current();
     const detail::Camera cam = detail::make_camera(scene, camera, w_, h_, detail::scene_region_width(opts));
     build_items(scene, cam);
-    scene_pass(scene, cam);
+    const bool shadows = opts.shadows && shadow_geometry(cam.view_proj);
+    const auto grid_before = grid_key_;
+    grid_lines(scene);
+    std::vector<Drawn> drawn = drawn_items(cam.view_proj);
+    const Rect whole{0, 0, w_, h_};
+    const bool full = rgba_.empty() || !opts.incremental || samples_ > 1 || camera != last_camera_ || cam.view_proj.m != last_view_proj_.m ||
+                      grid_key_ != grid_before || labels_reset_;
+    std::vector<Rect> regions = full ? std::vector<Rect>{whole} : changed_regions(drawn_, drawn);
+    long area = 0;
+    for (const Rect& r : regions) area += r.area();
+    if (area * 10 > whole.area() * 6) regions = {whole};  // most of it: one pass without a scissor
+    if (rgba_.empty()) {
+      rgba_.assign(static_cast<size_t>(w_) * h_ * 4, 0);
+      rgb_ = Image(w_, h_);
+    }
+    for (const Rect& r : regions) scene_pass(scene, cam, shadows, regions.size() == 1 && r.area() == whole.area() ? nullptr : &r);
+    for (const Rect& r : regions) read_back(r);
     last_camera_ = camera;
     last_scene_ = scene;
-    return read_back();
+    last_view_proj_ = cam.view_proj;
+    drawn_ = std::move(drawn);
+    labels_reset_ = false;
   }
 
  private:
@@ -533,6 +623,7 @@ class OsMesaRenderer final : public Renderer::Impl {
     if (labels_.size() > 512) {  // bounded: drop all and start over
       for (auto& [t, l] : labels_) glDeleteTextures(1, &l.tex);
       labels_.clear();
+      labels_reset_ = true;  // texture names may come back for other texts: the next frame is drawn whole
     }
     Label l;
     const detail::AlphaBitmap bm = detail::rasterize_text(text, Font::sans_bold, 48, 4);
@@ -577,11 +668,69 @@ class OsMesaRenderer final : public Renderer::Impl {
     it.model = basis(right * (tw * 0.5), up * (th * 0.5), n, c);
     it.color = luminance(b.color) > 0.55f ? sim::Rgba{0.08f, 0.08f, 0.08f, 0.95f} : sim::Rgba{0.97f, 0.97f, 0.93f, 0.97f};
     it.features = kLabel;
+    it.part = DrawItem::label;
     it.casts = false;
     it.texture = l.tex;
     it.depth = depth;
     it.order = order;
     labels_items_.push_back(it);
+  }
+
+  // an item of a frame with the window pixels it and its shadow can touch
+  struct Drawn {
+    std::uint64_t key = 0;
+    DrawItem item;
+    Rect rect, shadow;
+  };
+
+  // this frame's items by key (cur_shadow_ filled for it)
+  std::vector<Drawn> drawn_items(const Mat4& view_proj) const {
+    std::vector<Drawn> d;
+    for (const auto* list : {&opaque_, &translucent_, &labels_items_})
+      for (const DrawItem& it : *list) {
+        Drawn x;
+        x.key = key_of(it);
+        x.item = it;
+        x.rect = window_rect(view_proj, placed_corners(it.mesh, it.model), w_, h_);
+        auto sh = std::lower_bound(cur_shadow_.begin(), cur_shadow_.end(), x.key,
+                                   [](const auto& e, std::uint64_t k) { return e.first < k; });
+        if (sh != cur_shadow_.end() && sh->first == x.key) x.shadow = sh->second;
+        d.push_back(std::move(x));
+      }
+    std::sort(d.begin(), d.end(), [](const Drawn& a, const Drawn& b) { return a.key < b.key; });
+    return d;
+  }
+
+  // the regions where the items of two frames differ: each changed, new or gone item's rectangle
+  // and its shadow's, as it was and as it is; rectangles that touch or nearly do are merged
+  static std::vector<Rect> changed_regions(const std::vector<Drawn>& before, const std::vector<Drawn>& now) {
+    std::vector<Rect> rs;
+    auto add = [&](const Drawn& d) {
+      for (const Rect& r : {d.rect, d.shadow})
+        if (!r.empty()) rs.push_back(r);
+    };
+    size_t i = 0, j = 0;
+    while (i < before.size() || j < now.size()) {
+      if (j == now.size() || (i < before.size() && before[i].key < now[j].key)) {
+        add(before[i++]);
+      } else if (i == before.size() || now[j].key < before[i].key) {
+        add(now[j++]);
+      } else {
+        if (!same_item(before[i].item, now[j].item)) add(before[i]), add(now[j]);
+        ++i, ++j;
+      }
+    }
+    for (bool merged = true; merged;) {
+      merged = false;
+      for (size_t a = 0; a < rs.size() && !merged; ++a)
+        for (size_t b = a + 1; b < rs.size() && !merged; ++b)
+          if (near_each_other(rs[a], rs[b], 16)) {
+            rs[a] = unite(rs[a], rs[b]);
+            rs.erase(rs.begin() + static_cast<std::ptrdiff_t>(b));
+            merged = true;
+          }
+    }
+    return rs;
   }
 
   void build_items(const sim::SceneView& scene, const detail::Camera& cam) {
@@ -619,6 +768,7 @@ class OsMesaRenderer final : public Renderer::Impl {
         halo.features = kFade;
         halo.color.a = 0.55f * b.color.a;
         halo.casts = false;
+        halo.part = DrawItem::halo;
         translucent_.push_back(halo);
       }
       if (!b.label.empty()) add_label(b, rot, order, it.depth);
@@ -642,7 +792,9 @@ class OsMesaRenderer final : public Renderer::Impl {
       rod.casts = false;
       rod.depth = depth_of((from + to) * 0.5);
       rod.order = order;
+      rod.part = DrawItem::rod;
       DrawItem dot = rod;
+      dot.part = DrawItem::dot;
       dot.mesh = MeshId::sphere_lo;
       dot.model = detail::translation(to) * detail::scaling({0.012, 0.012, 0.012});
       dot.depth = depth_of(to);
@@ -691,11 +843,14 @@ class OsMesaRenderer final : public Renderer::Impl {
   // along the key light (all shapes are convex), filled at full strength, with a fringe fading to
   // nothing outside it whose width grows with the height of the point that cast it (a penumbra:
   // sharp where a box meets the floor, soft under the top of a wall). false when nothing casts.
-  bool shadow_geometry() {
+  // Each caster's window rectangle goes into cur_shadow_ (by its key), for the changed regions.
+  bool shadow_geometry(const Mat4& view_proj) {
+    cur_shadow_.clear();
     const Vec3 k = key_dir();
     const double sx = k.x / k.z, sy = k.y / k.z;
     const double spread = 0.07;  // penumbra width per metre of height
-    std::vector<Vtx> v;
+    std::vector<Vtx>& v = shadow_v_;  // kept: its storage is used again every frame
+    v.clear();
     auto tri = [&](const P2& a, double wa, const P2& b, double wb, const P2& c, double wc) {
       push(v, {a.x, a.y, kShadowPlane}, {0, 0, 1}, 0, 0, wa);
       push(v, {b.x, b.y, kShadowPlane}, {0, 0, 1}, 0, 0, wb);
@@ -703,6 +858,7 @@ class OsMesaRenderer final : public Renderer::Impl {
     };
     for (const DrawItem& it : opaque_) {
       if (!it.casts) continue;
+      const size_t first = v.size();
       std::vector<P2> flat;
       for (const Vec3& q0 : proxy_points(it.mesh)) {
         const Vec3 q = it.model.transform_point(q0);
@@ -738,11 +894,23 @@ class OsMesaRenderer final : public Renderer::Impl {
           tri(b, 1, {b.x + std::cos(t0) * b.w, b.y + std::sin(t0) * b.w}, 0, {b.x + std::cos(t1) * b.w, b.y + std::sin(t1) * b.w}, 0);
         }
       }
+      std::vector<Vec3> pts;
+      pts.reserve(v.size() - first);
+      for (size_t i = first; i < v.size(); ++i) pts.push_back({v[i].p[0], v[i].p[1], v[i].p[2]});
+      cur_shadow_.emplace_back(key_of(it), window_rect(view_proj, pts, w_, h_));
     }
+    std::sort(cur_shadow_.begin(), cur_shadow_.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     if (v.empty()) return false;
     shadow_count_ = static_cast<GLsizei>(v.size());
     glBindBuffer(GL_ARRAY_BUFFER, shadow_vbo_);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(v.size() * sizeof(Vtx)), v.data(), GL_STREAM_DRAW);
+    // the buffer's storage is made again only when it must grow (new storage every frame costs
+    // llvmpipe fresh pages to fault in); the vertices are replaced in place
+    const auto bytes = static_cast<GLsizeiptr>(v.size() * sizeof(Vtx));
+    if (bytes > shadow_capacity_) {
+      shadow_capacity_ = std::max<GLsizeiptr>(bytes, 2 * shadow_capacity_);
+      glBufferData(GL_ARRAY_BUFFER, shadow_capacity_, nullptr, GL_DYNAMIC_DRAW);
+    }
+    glBufferSubData(GL_ARRAY_BUFFER, 0, bytes, v.data());
     return true;
   }
 
@@ -755,9 +923,15 @@ class OsMesaRenderer final : public Renderer::Impl {
     glDrawArrays(GL_TRIANGLES, r.first, r.count);
   }
 
-  void scene_pass(const sim::SceneView& scene, const detail::Camera& cam) {
+  // the frame's passes; with a clip rectangle, only the pixels inside it are cleared and drawn
+  // (the others keep the last frame's; nothing drawn outside it changed: see render())
+  void scene_pass(const sim::SceneView& scene, const detail::Camera& cam, bool shadows, const Rect* clip) {
     glBindFramebuffer(GL_FRAMEBUFFER, samples_ > 1 ? msaa_fbo_ : 0);
     glViewport(0, 0, w_, h_);
+    if (clip) {
+      glEnable(GL_SCISSOR_TEST);
+      glScissor(clip->x0, clip->y0, clip->x1 - clip->x0, clip->y1 - clip->y0);
+    }
     glClearColor(0.055f, 0.06f, 0.07f, 0.0f);
     glClearStencil(0);
     glEnable(GL_DEPTH_TEST);
@@ -835,7 +1009,7 @@ class OsMesaRenderer final : public Renderer::Impl {
     }
     // 4. soft shadows: their strength is gathered in the alpha channel (max, where the stencil
     //    marks the floor or a marking), then those pixels are darkened by it in one pass
-    if (opts.shadows && shadow_geometry()) {
+    if (shadows) {
       glStencilFunc(GL_LEQUAL, 1, 0xFF);  // 1 <= stencil
       glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_TRUE);
       glBlendEquation(GL_MAX);
@@ -873,36 +1047,43 @@ class OsMesaRenderer final : public Renderer::Impl {
       glBlitFramebuffer(0, 0, w_, h_, 0, 0, w_, h_, GL_COLOR_BUFFER_BIT, GL_NEAREST);
     }
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    if (clip) glDisable(GL_SCISSOR_TEST);
   }
 
-  Image read_back() {
+  // the pixels of rectangle r from the GL buffer into rgba_ (bottom row first, as GL gives them)
+  // and into rgb_ (top row first, alpha dropped)
+  void read_back(const Rect& r) {
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
-    rgba_.resize(static_cast<size_t>(w_) * h_ * 4);
-    glReadPixels(0, 0, w_, h_, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
-    return flip(rgba_);
+    glPixelStorei(GL_PACK_ROW_LENGTH, w_);
+    glReadPixels(r.x0, r.y0, r.x1 - r.x0, r.y1 - r.y0, GL_RGBA, GL_UNSIGNED_BYTE,
+                 &rgba_[(static_cast<size_t>(r.y0) * w_ + r.x0) * 4]);
+    glPixelStorei(GL_PACK_ROW_LENGTH, 0);
+    flip(r);
   }
 
-  Image flip(const std::vector<std::uint8_t>& rgba) const {
+  void flip(const Rect& r) {
     // GL rows run bottom up: flip while dropping alpha. Each pixel goes as one 4-byte store whose
     // last byte (alpha) the next pixel overwrites: a third of the stores of byte by byte. The last
-    // pixel of the image, which has no next one, is copied byte by byte.
-    Image img(w_, h_);
-    for (int y = 0; y < h_; ++y) {
-      const std::uint8_t* src = &rgba[static_cast<size_t>(h_ - 1 - y) * w_ * 4];
-      std::uint8_t* dst = &img.rgb[static_cast<size_t>(y) * w_ * 3];
-      const int n = y + 1 < h_ ? w_ : w_ - 1;
-      for (int x = 0; x < n; ++x) std::memcpy(dst + 3 * x, src + 4 * x, 4);
-      if (n < w_) std::memcpy(dst + 3 * n, src + 4 * n, 3);
+    // pixel of a row of the rectangle is copied byte by byte (the next one is not ours to write).
+    const int n = r.x1 - r.x0;
+    for (int gy = r.y0; gy < r.y1; ++gy) {
+      const std::uint8_t* src = &rgba_[(static_cast<size_t>(gy) * w_ + r.x0) * 4];
+      std::uint8_t* dst = &rgb_.rgb[(static_cast<size_t>(h_ - 1 - gy) * w_ + r.x0) * 3];
+      for (int x = 0; x + 1 < n; ++x) std::memcpy(dst + 3 * x, src + 4 * x, 4);
+      if (n > 0) std::memcpy(dst + 3 * (n - 1), src + 4 * (n - 1), 3);
     }
-    return img;
   }
 
   int w_, h_, samples_;
   OSMesaContext ctx_ = nullptr;
-  std::vector<std::uint8_t> fb_, rgba_;
+  std::vector<std::uint8_t> fb_;
+  std::vector<std::uint8_t> rgba_;  // the last frame's pixels as read back (bottom row first); empty before the first
+  Image rgb_;                       // the same, top row first, without the HUD
   std::string info_;
   GLuint vao_ = 0, vbo_ = 0, grid_vao_ = 0, grid_vbo_ = 0, shadow_vao_ = 0, shadow_vbo_ = 0;
   GLsizei shadow_count_ = 0;
+  GLsizeiptr shadow_capacity_ = 0;
+  std::vector<Vtx> shadow_v_;
   GLuint msaa_fbo_ = 0, msaa_rb_[2] = {0, 0};
   GLsizei grid_count_ = 0;
   std::array<double, 3> grid_key_{0, 0, 0};
@@ -913,6 +1094,10 @@ class OsMesaRenderer final : public Renderer::Impl {
   // what the last frame drew and with which camera (same_drawing ignores its HUD): rgba_ holds its pixels
   sim::SceneView last_scene_;
   std::string last_camera_;
+  Mat4 last_view_proj_;
+  std::vector<Drawn> drawn_;  // the last frame's items
+  std::vector<std::pair<std::uint64_t, Rect>> cur_shadow_;  // this frame's casters' shadow rectangles, by key
+  bool labels_reset_ = false;
 };
 
 }  // namespace

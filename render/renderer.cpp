@@ -11,7 +11,11 @@ namespace {
 
 // the backend that draws nothing: a black image of the requested size
 struct NullRenderer final : Renderer::Impl {
-  Image render(const sim::SceneView&, const std::string&) override { return Image(opts.width, opts.height); }
+  void render(const sim::SceneView&, const std::string&, Image& out) override {
+    out.width = opts.width;
+    out.height = opts.height;
+    out.rgb.assign(static_cast<size_t>(opts.width) * opts.height * 3, 0);
+  }
   bool available() const override { return false; }
   std::string info() const override { return "null renderer (no OpenGL)"; }
 };
@@ -57,13 +61,20 @@ std::unique_ptr<Renderer> Renderer::create_null(const RenderOptions& opts) {
 
 Image Renderer::render(const sim::SceneView& scene) { return render(scene, impl_->opts.camera); }
 
+void Renderer::render(const sim::SceneView& scene, Image& into) { render_into(scene, impl_->opts.camera, into); }
+
 Image Renderer::render(const sim::SceneView& scene, const std::string& camera) {
   if (!detail::known_camera(camera))
     throw std::invalid_argument("unknown camera '" + camera + "': use overview, top or follow");
-  // the backend draws the scene; the HUD goes on top on the CPU (not on the null backend's blank)
-  Image img = impl_->render(scene, camera);
-  if (impl_->available() && impl_->opts.hud) draw_hud(img, scene.hud);
+  Image img;
+  render_into(scene, camera, img);
   return img;
+}
+
+void Renderer::render_into(const sim::SceneView& scene, const std::string& camera, Image& into) {
+  // the backend draws the scene; the HUD goes on top on the CPU (not on the null backend's blank)
+  impl_->render(scene, camera, into);
+  if (impl_->available() && impl_->opts.hud) draw_hud(into, scene.hud);
 }
 
 bool Renderer::available() const { return impl_->available(); }

@@ -42,6 +42,11 @@ struct RenderOptions {
   // llvmpipe (2 and 4 cost the same): worth it for stills and short clips, not for long videos.
   int samples = 1;
   bool shadows = true;              // soft cast shadows of the bodies on the floor
+  // draw again only the regions of the picture that changed since this renderer's last frame (the
+  // rest is kept): the same pixels as drawing it whole (tested), a fraction of the work when little
+  // moves. false: every frame drawn whole (for comparison; a frame whose drawing is exactly the
+  // last one's is still not drawn again). Anti-aliased frames are always drawn whole.
+  bool incremental = true;
   std::string backend = "auto";     // auto (OSMesa when built and working, else null) | osmesa | null
 };
 
@@ -63,6 +68,9 @@ class Renderer {
   Image render(const sim::SceneView& scene);
   // the same with another camera than the options' (throws std::invalid_argument if unknown)
   Image render(const sim::SceneView& scene, const std::string& camera);
+  // the same into an image whose storage is reused when it has the size (a video's frames: no
+  // fresh megabytes to fault in per frame)
+  void render(const sim::SceneView& scene, Image& into);
 
   bool available() const;      // false for the null backend
   std::string info() const;    // e.g. "OSMesa: llvmpipe (LLVM 15.0.6, 256 bits), GL 4.5 ..."
@@ -71,6 +79,7 @@ class Renderer {
 
  private:
   explicit Renderer(std::unique_ptr<Impl> impl);
+  void render_into(const sim::SceneView& scene, const std::string& camera, Image& into);
   std::unique_ptr<Impl> impl_;
 };
 

@@ -9,8 +9,9 @@ namespace cargotwin::render {
 
 struct Renderer::Impl {
   virtual ~Impl() = default;
-  // the scene only (no HUD), width x height RGB8, top row first; camera already validated
-  virtual Image render(const sim::SceneView& scene, const std::string& camera) = 0;
+  // the scene only (no HUD) into `out`, width x height RGB8, top row first (out's storage reused
+  // when it has the size); camera already validated
+  virtual void render(const sim::SceneView& scene, const std::string& camera, Image& out) = 0;
   virtual bool available() const = 0;
   virtual std::string info() const = 0;
   RenderOptions opts;

@@ -22,7 +22,7 @@
   X(OSMesaCreateContextAttribs) X(OSMesaDestroyContext) X(OSMesaMakeCurrent)                               \
   X(glAttachShader) X(glBindBuffer) X(glBindFramebuffer) X(glBindRenderbuffer) X(glBindTexture)            \
   X(glBindVertexArray) X(glBlendEquation) X(glBlendFunc) X(glBlendFuncSeparate) X(glBlitFramebuffer)       \
-  X(glBufferData) X(glCheckFramebufferStatus) X(glClear) X(glClearColor) X(glClearStencil) X(glColorMask)  \
+  X(glBufferData) X(glBufferSubData) X(glCheckFramebufferStatus) X(glClear) X(glClearColor) X(glClearStencil) X(glColorMask)  \
   X(glCompileShader) X(glCreateProgram) X(glCreateShader) X(glDeleteBuffers) X(glDeleteFramebuffers)       \
   X(glDeleteProgram) X(glDeleteRenderbuffers) X(glDeleteShader) X(glDeleteTextures)                        \
   X(glDeleteVertexArrays) X(glDepthFunc) X(glDepthMask) X(glDisable) X(glDrawArrays) X(glEnable)           \

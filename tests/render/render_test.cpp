@@ -183,6 +183,42 @@ TEST_CASE("the same scene renders to the same bytes", "[render]") {
   CHECK(fa == fb);
 }
 
+TEST_CASE("drawing only what changed gives the bytes of drawing every frame whole", "[render]") {
+  // a robot driving, turning, picking up and putting down, the LED blinking, slots changing
+  // colour and a label going: each frame of an incremental renderer against a whole-frame one
+  std::vector<sim::SceneView> seq;
+  for (int i = 0; i < 24; ++i) {
+    test::SceneParams p;
+    p.robot_col = 1.0 + 0.13 * i;
+    p.robot_row = 2.0 + (i > 12 ? 0.21 * (i - 12) : 0.0);
+    p.robot_yaw = i > 8 ? 0.09 * (i - 8) : 0.0;
+    p.wheel_angle = 0.3 * i;
+    p.led_on = (i / 3) % 2 == 0;
+    p.slot1_color = i < 10 ? sim::Rgba{0.27f, 0.50f, 0.22f, 1} : sim::Rgba{0.85f, 0.65f, 0.20f, 1};
+    p.slot_labels = i < 18;
+    p.container = i < 6 ? test::SceneParams::Container::ioport : i < 16 ? test::SceneParams::Container::robot
+                                                                       : test::SceneParams::Container::none;
+    seq.push_back(test::tf25_scene(p));
+    if (i % 5 == 4) seq.push_back(seq.back());  // a repeat: the last picture reused
+  }
+  for (const char* cam : {"overview", "top", "follow"})
+    for (bool hud : {false, true}) {
+      RenderOptions o;
+      o.width = 320;
+      o.height = 240;
+      o.camera = cam;
+      o.hud = hud;
+      auto inc = Renderer::create(o);
+      if (!gl_or_warn(*inc)) return;
+      o.incremental = false;
+      auto whole = Renderer::create(o);
+      int differ = 0;
+      for (const auto& s : seq) differ += inc->render(s) == whole->render(s) ? 0 : 1;
+      INFO(cam << (hud ? " with HUD" : ""));
+      CHECK(differ == 0);
+    }
+}
+
 TEST_CASE("wheels show their rotation and labels show on top faces", "[render]") {
   auto r = make(320, 240, "follow");
   if (!gl_or_warn(*r)) return;
