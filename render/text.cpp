@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <tuple>
+#include <unordered_map>
 
 #include "render/detail/text_raster.hpp"
 #include "render/image.hpp"
@@ -25,6 +26,33 @@ struct LoadedFont {
   std::vector<unsigned char> data;  // the .ttf bytes; stbtt_fontinfo points into them
   stbtt_fontinfo info{};
   bool ok = false;
+  // stb_truetype's answers kept (they never change): the glyph of a code point, its advance, and
+  // the kerning of a pair. The kerning is the costly one: DejaVu's comes from GPOS tables, which
+  // stb_truetype walks for every pair of every line (most of the HUD's time, every frame).
+  std::unordered_map<int, int> glyph_of;
+  std::unordered_map<int, int> advance_of;
+  std::unordered_map<std::uint64_t, int> kern_of;
+  int glyph(int codepoint) {
+    if (glyph_of.size() > 200000) glyph_of.clear();
+    auto [it, fresh] = glyph_of.try_emplace(codepoint, 0);
+    if (fresh) it->second = stbtt_FindGlyphIndex(&info, codepoint);
+    return it->second;
+  }
+  int advance(int gi) {
+    auto [it, fresh] = advance_of.try_emplace(gi, 0);
+    if (fresh) {
+      int lsb = 0;
+      stbtt_GetGlyphHMetrics(&info, gi, &it->second, &lsb);
+    }
+    return it->second;
+  }
+  int kern(int g1, int g2) {
+    const std::uint64_t k = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(g1)) << 32) | static_cast<std::uint32_t>(g2);
+    if (kern_of.size() > 200000) kern_of.clear();  // bounded, like the glyph cache
+    auto [it, fresh] = kern_of.try_emplace(k, 0);
+    if (fresh) it->second = stbtt_GetGlyphKernAdvance(&info, g1, g2);
+    return it->second;
+  }
 };
 
 struct Glyph {
@@ -37,7 +65,8 @@ struct TextState {
   std::mutex mu;
   std::map<Font, std::unique_ptr<LoadedFont>> fonts;
   // key: font, size in 1/64 px, glyph index, subpixel offset
-  std::map<std::tuple<Font, int, int, int>, Glyph> glyphs;
+  // (shared: a line being drawn keeps its glyphs while the lock is released and the cache cleared)
+  std::map<std::tuple<Font, int, int, int>, std::shared_ptr<const Glyph>> glyphs;
 };
 
 TextState& state() {
@@ -55,7 +84,7 @@ const char* file_name(Font f) {
 }
 
 // the loaded font (ok == false when its file is missing); caller holds the mutex
-const LoadedFont& font_locked(Font f) {
+LoadedFont& font_locked(Font f) {
   auto& s = state();
   auto it = s.fonts.find(f);
   if (it != s.fonts.end()) return *it->second;
@@ -69,7 +98,7 @@ const LoadedFont& font_locked(Font f) {
   return *s.fonts.emplace(f, std::move(lf)).first->second;
 }
 
-const Glyph& glyph_locked(Font f, const LoadedFont& lf, float scale, int size_key, int gi, int sub) {
+const std::shared_ptr<const Glyph>& glyph_locked(Font f, const LoadedFont& lf, float scale, int size_key, int gi, int sub) {
   auto& s = state();
   const auto key = std::make_tuple(f, size_key, gi, sub);
   auto it = s.glyphs.find(key);
@@ -85,7 +114,7 @@ const Glyph& glyph_locked(Font f, const LoadedFont& lf, float scale, int size_ke
   g.bitmap.assign(static_cast<size_t>(g.w) * g.h, 0);
   if (g.w > 0 && g.h > 0)
     stbtt_MakeGlyphBitmapSubpixel(&lf.info, g.bitmap.data(), g.w, g.h, g.w, scale, scale, shift, 0.f, gi);
-  return s.glyphs.emplace(key, std::move(g)).first->second;
+  return s.glyphs.emplace(key, std::make_shared<const Glyph>(std::move(g))).first->second;
 }
 
 // next code point of a UTF-8 string (invalid bytes come out as U+FFFD)
@@ -106,15 +135,15 @@ int next_codepoint(const std::string& s, size_t& i) {
 // y (integer). Returns the advance. Caller holds the mutex.
 template <class Emit>
 double layout_locked(const std::string& text, Font f, double px, double x, int baseline, Emit&& emit) {
-  const LoadedFont& lf = font_locked(f);
+  LoadedFont& lf = font_locked(f);
   if (!lf.ok || text.empty() || px <= 0) return 0;
   const float scale = stbtt_ScaleForPixelHeight(&lf.info, static_cast<float>(px));
   const int size_key = static_cast<int>(std::lround(px * 64));
   double pen = x;
   int prev = -1;
   for (size_t i = 0; i < text.size();) {
-    const int gi = stbtt_FindGlyphIndex(&lf.info, next_codepoint(text, i));
-    if (prev >= 0) pen += scale * stbtt_GetGlyphKernAdvance(&lf.info, prev, gi);
+    const int gi = lf.glyph(next_codepoint(text, i));
+    if (prev >= 0) pen += scale * lf.kern(prev, gi);
     // split the pen into a whole pixel and a quarter-pixel shift
     double whole = std::floor(pen);
     int sub = static_cast<int>(std::lround((pen - whole) * kSubpixels));
@@ -122,11 +151,9 @@ double layout_locked(const std::string& text, Font f, double px, double x, int b
       whole += 1;
       sub = 0;
     }
-    const Glyph& g = glyph_locked(f, lf, scale, size_key, gi, sub);
-    if (g.w > 0) emit(g, static_cast<int>(whole) + g.x0, baseline + g.y0);
-    int adv = 0, lsb = 0;
-    stbtt_GetGlyphHMetrics(&lf.info, gi, &adv, &lsb);
-    pen += scale * adv;
+    const std::shared_ptr<const Glyph>& g = glyph_locked(f, lf, scale, size_key, gi, sub);
+    if (g->w > 0) emit(g, static_cast<int>(whole) + g->x0, baseline + g->y0);
+    pen += scale * lf.advance(gi);
     prev = gi;
   }
   return pen - x;
@@ -166,7 +193,8 @@ AlphaBitmap rasterize_text(const std::string& utf8, Font f, double px, int pad) 
   bm.a.assign(static_cast<size_t>(bm.w) * bm.h, 0);
   const int baseline = pad + static_cast<int>(std::lround(m.ascent));
   std::lock_guard lock(state().mu);
-  layout_locked(utf8, f, px, pad, baseline, [&](const Glyph& g, int left, int top) {
+  layout_locked(utf8, f, px, pad, baseline, [&](const std::shared_ptr<const Glyph>& gp, int left, int top) {
+    const Glyph& g = *gp;
     for (int y = 0; y < g.h; ++y) {
       const int by = top + y;
       if (by < 0 || by >= bm.h) continue;
@@ -202,20 +230,56 @@ std::string fit_text(const std::string& utf8, Font f, double px, double max_w) {
 
 double draw_text(Image& img, double x, double y, const std::string& utf8, Font f, double px, Rgb8 c,
                  float alpha) {
-  std::lock_guard lock(state().mu);
-  const int baseline = static_cast<int>(std::lround(y));
-  return layout_locked(utf8, f, px, x, baseline, [&](const Glyph& g, int left, int top) {
-    for (int gy = 0; gy < g.h; ++gy)
+  // the glyphs are placed under the lock and blended after it (threads drawing HUDs at once
+  // then wait for each other only while lines are laid out)
+  struct Placed {
+    std::shared_ptr<const Glyph> g;
+    int left, top;
+  };
+  thread_local std::vector<Placed> line;
+  line.clear();
+  double adv = 0;
+  {
+    std::lock_guard lock(state().mu);
+    const int baseline = static_cast<int>(std::lround(y));
+    adv = layout_locked(utf8, f, px, x, baseline, [&](const std::shared_ptr<const Glyph>& g, int left, int top) {
+      line.push_back({g, left, top});
+    });
+  }
+  // Image::blend's weight of each coverage value, worked out once per line (the same arithmetic:
+  // 0 leaves the pixel, 256 sets it)
+  int weight[256];
+  for (int v = 0; v < 256; ++v) {
+    const float a = alpha * (static_cast<std::uint8_t>(v) / 255.0f);
+    weight[v] = !(a > 0) || v == 0 ? 0 : a >= 1 ? 256 : static_cast<int>(a * 256.0f + 0.5f);
+  }
+  for (const Placed& p : line) {
+    const Glyph& g = *p.g;
+    for (int gy = 0; gy < g.h; ++gy) {
+      const int py = p.top + gy;
+      if (py < 0 || py >= img.height) continue;
       for (int gx = 0; gx < g.w; ++gx) {
-        const std::uint8_t a = g.bitmap[static_cast<size_t>(gy) * g.w + gx];
-        if (a) img.blend(left + gx, top + gy, c, alpha * (a / 255.0f));
+        const int wt = weight[g.bitmap[static_cast<size_t>(gy) * g.w + gx]];
+        const int qx = p.left + gx;
+        if (wt == 0 || qx < 0 || qx >= img.width) continue;
+        std::uint8_t* d = &img.rgb[(static_cast<size_t>(py) * img.width + qx) * 3];
+        if (wt == 256) {
+          d[0] = c.r, d[1] = c.g, d[2] = c.b;
+          continue;
+        }
+        d[0] = static_cast<std::uint8_t>((d[0] * (256 - wt) + c.r * wt + 128) >> 8);
+        d[1] = static_cast<std::uint8_t>((d[1] * (256 - wt) + c.g * wt + 128) >> 8);
+        d[2] = static_cast<std::uint8_t>((d[2] * (256 - wt) + c.b * wt + 128) >> 8);
       }
-  });
+    }
+  }
+  line.clear();
+  return adv;
 }
 
 double text_width(const std::string& utf8, Font f, double px) {
   std::lock_guard lock(state().mu);
-  return layout_locked(utf8, f, px, 0.0, 0, [](const Glyph&, int, int) {});
+  return layout_locked(utf8, f, px, 0.0, 0, [](const std::shared_ptr<const Glyph>&, int, int) {});
 }
 
 }  // namespace cargotwin::render
