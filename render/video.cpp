@@ -102,24 +102,24 @@ void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out) {
   std::uint8_t* U = Y + static_cast<size_t>(w) * h;
   std::uint8_t* V = U + static_cast<size_t>(w / 2) * (h / 2);
   const std::uint8_t* px = img.rgb.data();
-  for (int y = 0; y < h; ++y) {
-    const std::uint8_t* row = px + static_cast<size_t>(y) * w * 3;
-    std::uint8_t* yr = Y + static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) {
-      const int r = row[3 * x], g = row[3 * x + 1], b = row[3 * x + 2];
-      yr[x] = static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16);
-    }
-  }
+  auto luma = [](int r, int g, int b) { return static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16); };
+  // one pass over each pair of rows: the four Y of a 2x2 block and its Cb, Cr from the same loads
   for (int y = 0; y < h / 2; ++y) {
     const std::uint8_t* r0 = px + static_cast<size_t>(2 * y) * w * 3;
     const std::uint8_t* r1 = r0 + static_cast<size_t>(w) * 3;
+    std::uint8_t* y0 = Y + static_cast<size_t>(2 * y) * w;
+    std::uint8_t* y1 = y0 + w;
     std::uint8_t* ur = U + static_cast<size_t>(y) * (w / 2);
     std::uint8_t* vr = V + static_cast<size_t>(y) * (w / 2);
     for (int x = 0; x < w / 2; ++x) {
       const int i = 6 * x;
-      const int r = (r0[i] + r0[i + 3] + r1[i] + r1[i + 3] + 2) >> 2;
-      const int g = (r0[i + 1] + r0[i + 4] + r1[i + 1] + r1[i + 4] + 2) >> 2;
-      const int b = (r0[i + 2] + r0[i + 5] + r1[i + 2] + r1[i + 5] + 2) >> 2;
+      const int ar = r0[i], ag = r0[i + 1], ab = r0[i + 2], br = r0[i + 3], bg = r0[i + 4], bb = r0[i + 5];
+      const int cr = r1[i], cg = r1[i + 1], cb = r1[i + 2], dr = r1[i + 3], dg = r1[i + 4], db = r1[i + 5];
+      y0[2 * x] = luma(ar, ag, ab);
+      y0[2 * x + 1] = luma(br, bg, bb);
+      y1[2 * x] = luma(cr, cg, cb);
+      y1[2 * x + 1] = luma(dr, dg, db);
+      const int r = (ar + br + cr + dr + 2) >> 2, g = (ag + bg + cg + dg + 2) >> 2, b = (ab + bb + cb + db + 2) >> 2;
       ur[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
       vr[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
     }
@@ -189,22 +189,38 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
     return fail("cannot start '" + opts.ffmpeg + "': " + std::strerror(rc));
   }
   fd_ = fds[1];
+  // a frame in one pipe buffer, where the system allows it (Linux: 1 MiB by default): fewer
+  // wake-ups of ffmpeg and of the writer per frame than with the default 64 KiB
+  fcntl(fd_, F_SETPIPE_SZ, 1 << 20);
+  return true;
+}
+
+bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out) const {
+  if (frame.width != width_ || frame.height != height_) {
+    out.clear();
+    return false;
+  }
+  // out's storage is reused when it has the size (to_yuv420p writes every byte)
+  if (yuv_) to_yuv420p(frame, out);
+  else out.assign(frame.rgb.begin(), frame.rgb.end());
   return true;
 }
 
 bool VideoWriter::write(const Image& frame) {
   if (!is_open()) return fail("write on a video that is not open");
-  if (frame.width != width_ || frame.height != height_)
+  if (!convert(frame, yuv_buf_))
     return fail("frame " + std::to_string(frame.width) + "x" + std::to_string(frame.height) + " does not match the video's " +
                 std::to_string(width_) + "x" + std::to_string(height_));
-  const std::uint8_t* data = frame.rgb.data();
-  size_t size = frame.rgb.size();
-  if (yuv_) {
-    to_yuv420p(frame, yuv_buf_);
-    data = yuv_buf_.data();
-    size = yuv_buf_.size();
-  }
-  if (!write_all(fd_, data, size)) {
+  return write_converted(yuv_buf_);
+}
+
+bool VideoWriter::write_converted(const std::vector<std::uint8_t>& bytes) {
+  if (!is_open()) return fail("write on a video that is not open");
+  const size_t want = static_cast<size_t>(width_) * height_ * (yuv_ ? 3 : 6) / 2;
+  if (bytes.size() != want)
+    return fail("a converted frame of " + std::to_string(bytes.size()) + " bytes does not match the video's " +
+                std::to_string(width_) + "x" + std::to_string(height_) + " (" + std::to_string(want) + " bytes)");
+  if (!write_all(fd_, bytes.data(), bytes.size())) {
     // ffmpeg has gone: collect its exit and its last words, then clean up
     const std::string why = std::strerror(errno);
     ::close(fd_);

@@ -39,6 +39,11 @@ class VideoWriter {
   bool open(const std::string& path, int width, int height, const VideoOptions& opts = {});
   // one frame; it must be width x height. false + error() when ffmpeg has gone or the size is wrong
   bool write(const Image& frame);
+  // write() in two halves, so that several threads can convert frames while one writes them in
+  // order: the bytes a frame goes down the pipe as (yuv420p, or rgb24 for odd sizes; empty when
+  // its size is wrong), made by any thread once the writer is open; then those bytes sent
+  bool convert(const Image& frame, std::vector<std::uint8_t>& out) const;
+  bool write_converted(const std::vector<std::uint8_t>& bytes);
   // finish the stream, wait for ffmpeg and move the file into place; false + error() on failure
   bool close();
   // stop without producing a file (the temporary file is removed)
