@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <deque>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <set>
@@ -186,80 +187,130 @@ class PngPool {
   bool closing_ = false;
 };
 
-// The video's frames drawn and handed to ffmpeg by a thread of its own, fed with copies of the
-// run's scenes: the run (physics, controllers) goes on while a frame is drawn, and ffmpeg encodes
-// in its own process, so the three overlap. The thread makes its renderer itself (an OpenGL
-// context is current in one thread) and draws the frames in order: the same pixels as drawing
-// them in the run's thread. push() blocks while max_queued scenes wait (memory stays bounded).
-class VideoThread {
+// The video's frames drawn by worker threads fed with copies of the run's scenes, and handed to
+// ffmpeg in their order: the run (physics, controllers) goes on while frames are drawn, the
+// workers draw several frames at once (llvmpipe's own threads only share out the rasterising of
+// one frame: its vertex work, set-up, read-back, the HUD and the yuv conversion are serial), and
+// ffmpeg encodes in its own process. Each worker makes its renderer itself (an OpenGL context is
+// current in one thread). A frame's pixels depend on its scene alone (a renderer that reuses its
+// last picture gives a fresh renderer's bytes), so which worker draws which frame changes
+// nothing. push() blocks while max_in_flight() frames wait or are drawn (memory stays bounded).
+class VideoPipeline {
  public:
-  ~VideoThread() { stop(); }
-  // opts: the renderer's; the writer is open and written only by the thread until stop()
-  void start(render::RenderOptions opts, render::VideoWriter* writer) {
+  ~VideoPipeline() { stop(); }
+  // opts: the renderers'; the writer is open and written only by the workers until stop()
+  void start(render::RenderOptions opts, render::VideoWriter* writer, unsigned workers) {
     opts_ = std::move(opts);
     writer_ = writer;
-    thread_ = std::thread([this] { work(); });
+    workers_ = std::max(1u, workers);
+    for (unsigned i = 0; i < workers_; ++i) threads_.emplace_back([this] { work(); });
   }
-  bool running() const { return thread_.joinable(); }
+  bool running() const { return !threads_.empty(); }
   void push(const sim::SceneView& s) {
     std::unique_lock lk(mu_);
-    room_.wait(lk, [&] { return jobs_.size() < max_queued || failed_; });
+    room_.wait(lk, [&] { return in_flight() < max_in_flight() || failed_; });
     if (failed_) return;  // the video is already given up: the scene is not needed
-    jobs_.push_back(s);
+    jobs_.push_back({next_in_++, s});
     ready_.notify_one();
   }
-  // every scene drawn and written (or dropped after a failure); the thread joined
+  // every scene drawn and written (or dropped after a failure); the workers joined; a failed
+  // writer aborted (no half file left)
   void stop() {
-    if (!thread_.joinable()) return;
+    if (threads_.empty()) return;
     {
       std::lock_guard lk(mu_);
       closing_ = true;
     }
     ready_.notify_all();
-    thread_.join();
+    for (auto& t : threads_) t.join();
+    threads_.clear();
+    if (failed_) writer_->abort();
   }
-  // after stop(): whether the writer failed (it is then aborted), and what to tell the user
+  // after stop(): whether the video failed (the writer is then aborted), and what to tell the user
   bool failed() const { return failed_; }
   std::vector<std::string> warnings;
-  static constexpr std::size_t max_queued = 4;
 
  private:
+  struct Job {
+    std::int64_t n = 0;  // the frame's place in the video
+    sim::SceneView scene;
+  };
+  std::size_t max_in_flight() const { return 2 * static_cast<std::size_t>(workers_) + 2; }
+  std::size_t in_flight() const { return jobs_.size() + drawing_ + done_.size(); }
+  void fail_locked(const std::string& why) {
+    if (!failed_) warnings.push_back(why);
+    failed_ = true;
+    jobs_.clear();
+    done_.clear();
+    room_.notify_all();
+    ready_.notify_all();
+  }
   void work() {
     std::unique_ptr<render::Renderer> r;
+    // the picture and the converted bytes are drawn into storage used again and again: fresh
+    // megabytes per frame cost more in page faults than the conversion itself
+    render::Image picture;
+    std::vector<std::uint8_t> bytes;
     for (;;) {
-      sim::SceneView s;
+      Job j;
       {
         std::unique_lock lk(mu_);
-        ready_.wait(lk, [&] { return !jobs_.empty() || closing_; });
-        if (jobs_.empty()) return;
-        s = std::move(jobs_.front());
+        ready_.wait(lk, [&] { return !jobs_.empty() || closing_ || failed_; });
+        if (failed_ || jobs_.empty()) return;
+        j = std::move(jobs_.front());
         jobs_.pop_front();
-        room_.notify_one();
+        ++drawing_;
+        if (bytes.empty() && !spare_.empty()) {
+          bytes = std::move(spare_.back());
+          spare_.pop_back();
+        }
       }
       std::string why;
       if (!r) {
         r = render::Renderer::create(opts_);
         if (!r->available()) why = "no pictures: the renderer is not available (" + r->why_not() + ")";
       }
-      if (why.empty() && !writer_->write(r->render(s))) why = "video.mp4 not written: " + writer_->error();
+      if (why.empty()) {
+        r->render(j.scene, picture);
+        if (!writer_->convert(picture, bytes)) why = "video.mp4 not written: a frame of the wrong size";
+      }
+      std::unique_lock lk(mu_);
+      --drawing_;
       if (!why.empty()) {
-        writer_->abort();
-        std::lock_guard lk(mu_);
-        warnings.push_back(why);
-        failed_ = true;
-        jobs_.clear();
-        room_.notify_all();
+        fail_locked(why);
         return;
       }
+      if (failed_) return;
+      done_.emplace(j.n, std::move(bytes));
+      bytes = {};
+      // one worker at a time writes the frames that are next in order, the others go on drawing
+      if (writing_) continue;
+      writing_ = true;
+      while (!failed_ && !done_.empty() && done_.begin()->first == next_out_) {
+        auto frame = done_.extract(done_.begin());
+        lk.unlock();
+        const bool ok = writer_->write_converted(frame.mapped());
+        lk.lock();
+        spare_.push_back(std::move(frame.mapped()));
+        ++next_out_;
+        if (!ok) fail_locked("video.mp4 not written: " + writer_->error());
+        room_.notify_all();
+      }
+      writing_ = false;
     }
   }
   render::RenderOptions opts_;
   render::VideoWriter* writer_ = nullptr;
-  std::thread thread_;
+  unsigned workers_ = 1;
+  std::vector<std::thread> threads_;
   std::mutex mu_;
   std::condition_variable ready_, room_;
-  std::deque<sim::SceneView> jobs_;
-  bool closing_ = false, failed_ = false;
+  std::deque<Job> jobs_;
+  std::map<std::int64_t, std::vector<std::uint8_t>> done_;  // drawn, waiting for their turn
+  std::vector<std::vector<std::uint8_t>> spare_;            // written: storage for the next ones
+  std::int64_t next_in_ = 0, next_out_ = 0;
+  std::size_t drawing_ = 0;
+  bool writing_ = false, closing_ = false, failed_ = false;
 };
 
 struct Kept {
@@ -310,7 +361,7 @@ struct Media::Impl {
 
   render::VideoWriter video;
   bool video_on = false;
-  VideoThread video_thread;  // draws the video's frames (declared after the writer: stopped first)
+  VideoPipeline video_thread;  // draws the video's frames (declared after the writer: stopped first)
 
   // snapshots: written as they come; a thumbnail of each kept for the contact sheet
   int snap_n = 0;
@@ -350,6 +401,11 @@ struct Media::Impl {
     return ro;
   }
 
+  unsigned video_workers() const {
+    if (o.video_workers > 0) return static_cast<unsigned>(o.video_workers);
+    return std::clamp(std::thread::hardware_concurrency(), 1u, 4u);
+  }
+
   // a renderer that draws, or null (said once in warnings) when OpenGL is not there
   render::Renderer* renderer(std::unique_ptr<render::Renderer>& slot, int samples) {
     if (gl_failed) return nullptr;
@@ -366,7 +422,7 @@ struct Media::Impl {
 
   void frame(double t, const sim::SceneView& s) {
     if (video_on) {
-      if (!video_thread.running()) video_thread.start(view_options(1), &video);
+      if (!video_thread.running()) video_thread.start(view_options(1), &video, video_workers());
       video_thread.push(s);
     }
     // the low-rate grid (the same ticks whatever the video's rate): the evidence, and the last
@@ -561,6 +617,8 @@ Media::Media(MediaOptions o) {
     throw std::invalid_argument("evidence_samples must be 1, 2 or 4");
   if (!(o.evidence_hz > 0) || !(o.evidence_window_s > 0) || !(o.evidence_png_hz > 0))
     throw std::invalid_argument("evidence_hz, evidence_png_hz and evidence_window_s must be > 0");
+  if (o.video_workers < 0 || o.video_workers > 64)
+    throw std::invalid_argument("video_workers = " + std::to_string(o.video_workers) + " is outside 0..64 (0: one per core)");
   if (o.out_dir.empty()) o.out_dir = ".";
   impl_ = std::make_unique<Impl>(std::move(o));
 }

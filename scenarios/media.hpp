@@ -56,6 +56,8 @@ struct MediaOptions {
   std::size_t evidence_max_frames = 10000;   // memory bound of the kept SceneViews
   std::string ffmpeg = "ffmpeg";             // the encoder program (a name in PATH or a path)
   std::string backend = "auto";              // render backend: auto | osmesa | null
+  // threads drawing the video's frames, each with a renderer of its own; 0: one per core, at most 4
+  int video_workers = 0;
 };
 
 class Media {
