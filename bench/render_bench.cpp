@@ -3,8 +3,10 @@
 // 1. rendering alone: frames per second of Renderer::render (OSMesa, llvmpipe) of two consecutive
 //    scenes from a real run of the default day drawn in turn (the robot carrying a container, HUD
 //    on), at 640x480 and
-//    1280x720, per camera, without and with 2x anti-aliasing (what the stills use);
-//    and the PNG encoding of a 1280x720 still;
+//    1280x720, per camera, without and with 2x anti-aliasing (what the stills use); a renderer
+//    draws again only what changed since its last frame, as in a video ("every frame whole": the
+//    overview drawn in full each time); one renderer per core at once, each in its own thread (as
+//    --video draws); and the PNG encoding of a 1280x720 still;
 // 2. the real-time factor (simulated s / wall s) of the default day with no pictures, with the
 //    failure evidence only (what every `run` keeps), with --snapshots, and with --video (30 fps,
 //    1280x720: rendered and encoded by ffmpeg while the run goes).
@@ -15,6 +17,8 @@
 //        EVERY-th frame (default 1) in each camera at 1280x720 and 640x480 (and 2x MSAA at 1280x720),
 //        drawn by one renderer per case in sequence as --video does: one FNV-1a hash per frame on
 //        stdout and a hash of them all last. Two builds that print the same lines draw the same pixels.
+//        render_bench --hashes EVERY whole: the same with every frame drawn whole (RenderOptions::
+//        incremental = false): its lines must be those of drawing only what changed.
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -24,7 +28,9 @@
 #include <ctime>
 #include <filesystem>
 #include <optional>
+#include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "bench/bench_stats.hpp"
@@ -69,6 +75,35 @@ double fps(render::Renderer& r, const sim::SceneView* s, int n, double* cpu_ms) 
   return n / wall;
 }
 
+// frames per second of `workers` renderers drawing at once, each in a thread of its own (as --video
+// draws its frames), n frames each of the two scenes in turn; *cpu_ms: CPU time per frame, ms
+double fps_parallel(const render::RenderOptions& ro, const sim::SceneView* s, int workers, int n, double* cpu_ms) {
+  std::vector<std::unique_ptr<render::Renderer>> rs;
+  for (int w = 0; w < workers; ++w) rs.push_back(render::Renderer::create(ro));
+  // warm-up in the threads that draw (shaders, label textures), then all start together
+  std::atomic<int> ready{0};
+  std::atomic<bool> go{false};
+  double c0 = 0;
+  Clock::time_point t0;
+  std::vector<std::thread> ts;
+  for (int w = 0; w < workers; ++w)
+    ts.emplace_back([&, w] {
+      rs[w]->render(s[0]);
+      rs[w]->render(s[1]);
+      if (++ready == workers) {
+        c0 = cpu_now();
+        t0 = Clock::now();
+        go = true;
+      }
+      while (!go) std::this_thread::yield();
+      for (int i = 0; i < n; ++i) rs[w]->render(s[i % 2]);
+    });
+  for (auto& t : ts) t.join();
+  const double wall = seconds(Clock::now() - t0);
+  *cpu_ms = 1000 * (cpu_now() - c0) / (static_cast<double>(n) * workers);
+  return n * workers / wall;
+}
+
 // the real-time factor of one run of sc, with the pictures media asks for (none when empty)
 double rtf(const scenarios::ScenarioDef& sc, const std::optional<scenarios::MediaOptions>& media) {
   scenarios::RunOptions opt;
@@ -92,7 +127,7 @@ std::uint64_t fnv(const std::uint8_t* p, std::size_t n, std::uint64_t h = 146959
   return h;
 }
 
-int hashes(int every) {
+int hashes(int every, bool whole) {
   const scenarios::ScenarioDef sc = scenarios::default_scenario();
   std::vector<sim::SceneView> scenes;
   {
@@ -115,6 +150,7 @@ int hashes(int every) {
   for (const Case& c : cases) {
     render::RenderOptions ro;
     ro.width = c.w, ro.height = c.h, ro.samples = c.samples, ro.camera = c.camera;
+    ro.incremental = !whole;
     auto r = render::Renderer::create(ro);
     if (!r->available()) {
       std::fprintf(stderr, "render_bench: the OSMesa renderer is not available: %s\n", r->why_not().c_str());
@@ -135,7 +171,8 @@ int hashes(int every) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc > 1 && std::string(argv[1]) == "--hashes") return hashes(argc > 2 ? std::max(1, std::atoi(argv[2])) : 1);
+  if (argc > 1 && std::string(argv[1]) == "--hashes")
+    return hashes(argc > 2 ? std::max(1, std::atoi(argv[2])) : 1, argc > 3 && std::string(argv[3]) == "whole");
   const int repeats = argc > 1 ? std::atoi(argv[1]) : 3;
   const int frames = argc > 2 ? std::atoi(argv[2]) : 200;
   const bool runs = argc > 3 ? std::atoi(argv[3]) != 0 : true;
@@ -178,8 +215,10 @@ int main(int argc, char** argv) {
   struct Case {
     int w, h, samples;
     std::string camera;
+    bool whole = false;  // every frame drawn whole (RenderOptions::incremental = false)
   };
-  const std::vector<Case> cases = {{640, 480, 1, "overview"}, {1280, 720, 1, "overview"}, {640, 480, 1, "top"},
+  const std::vector<Case> cases = {{640, 480, 1, "overview"}, {1280, 720, 1, "overview"},
+                                   {640, 480, 1, "overview", true}, {1280, 720, 1, "overview", true}, {640, 480, 1, "top"},
                                    {1280, 720, 1, "top"},     {640, 480, 1, "follow"},    {1280, 720, 1, "follow"},
                                    {1280, 720, 2, "overview"}};
   bool gl = true;
@@ -190,6 +229,7 @@ int main(int argc, char** argv) {
     ro.height = c.h;
     ro.camera = c.camera;
     ro.samples = c.samples;
+    ro.incremental = !c.whole;
     auto r = render::Renderer::create(ro);
     if (!r->available()) {
       std::printf("  the OSMesa renderer is not available: %s\n", r->why_not().c_str());
@@ -203,9 +243,32 @@ int main(int argc, char** argv) {
       v.push_back(fps(*r, pair, frames, &ms));
       cpu.push_back(ms);
     }
-    const std::string name = std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + (c.samples > 1 ? " 2x MSAA" : "");
+    const std::string name = std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + (c.samples > 1 ? " 2x MSAA" : "") +
+                             (c.whole ? ", every frame whole" : "");
     row(name, v, "frames/s");
     row(name + ", CPU per frame", cpu, "ms");
+  }
+
+  // several renderers at once, one per core, as --video draws its frames
+  const int cores = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
+  if (gl && cores > 1) {
+    std::printf("rendering with %d renderers at once, each in its own thread (as --video draws), frames/s of them all:\n", cores);
+    for (const Case& c : {cases[0], cases[1]}) {
+      render::RenderOptions ro;
+      ro.width = c.w;
+      ro.height = c.h;
+      ro.camera = c.camera;
+      ro.samples = c.samples;
+      std::vector<double> v, cpu;
+      for (int i = 0; i < repeats; ++i) {
+        double ms = 0;
+        v.push_back(fps_parallel(ro, pair, cores, frames, &ms));
+        cpu.push_back(ms);
+      }
+      const std::string name = std::to_string(c.w) + "x" + std::to_string(c.h) + " " + c.camera + ", " + std::to_string(cores) + " renderers";
+      row(name, v, "frames/s");
+      row(name + ", CPU per frame", cpu, "ms");
+    }
   }
 
   // what a still costs besides rendering: the PNG (zlib)

@@ -128,6 +128,7 @@ rb() { grep -F "$1" "$TMP/render.txt" | grep -v -F "$2" | sed -n '1,1p' | awk '{
 R640=$(rb '640x480 overview ' 'CPU'); R640_CPU=$(rb '640x480 overview, CPU' '@@')
 R720=$(rb '1280x720 overview ' 'CPU' | sed -n 1p); R720_CPU=$(rb '1280x720 overview, CPU' '@@')
 RPNG=$(rb 'PNG encoding 1280x720 (' 'CPU'); RPNG_CPU=$(rb 'PNG encoding 1280x720, CPU' '@@')
+R640_WHOLE=$(rb '640x480 overview, every frame whole' 'CPU'); R720_WHOLE=$(rb '1280x720 overview, every frame whole' 'CPU')
 RATIO=$(grep '^| twin wall / bare wall' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 PEER=$(grep '^| Bullet steps/s / MuJoCo' "$TMP/twin.md" | awk -F'|' '{ gsub(/ /, "", $3); print $3 }' || true)
 verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "nan") print "not measured"; else if ((op == "<=" && x <= lim) || (op == ">=" && x >= lim) || (op == "<" && x < lim) || (op == ">" && x > lim)) print "**met**"; else print "**not met**" }'; }
@@ -208,8 +209,9 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "## (d) Rendering"
   echo
   echo "\`build/render_bench $VIDEO_REPEATS 100 0\` (bench/render_bench.cpp): frames/s of two consecutive scenes of the default day, drawn in turn"
-  echo "(the robot carrying), OSMesa (software rendering), HUD and shadows on. The real-time factor with"
-  echo "--video is in (a, f) above."
+  echo "(the robot carrying), OSMesa (software rendering), HUD and shadows on. A renderer draws again only the regions that"
+  echo "changed since its last frame (the same pixels as drawing it whole: \`render_bench --hashes\`); the rows \"every frame whole\""
+  echo "draw each frame in full. The real-time factor with --video is in (a, f) above."
   echo
   echo '```'
   cat "$TMP/render.txt"
@@ -257,8 +259,8 @@ verdict() { awk -v x="$1" -v lim="$2" -v op="$3" 'BEGIN { if (x == "" || x == "n
   echo "| -j2 at least 1.8x faster than -j1 | $SPEEDUP x (median of the pairs; ratio of the medians $SPEEDUP_OF_MEDIANS x) | $(verdict "$SPEEDUP" 1.8 '>=') |"
   echo "| the default day headless under 1 s of wall time | wall $DAY_WALL s (CPU $DAY_CPU s) | $(verdict "$DAY_WALL" 1.0 '<') |"
   echo "| \`run --video\` of the default day at least 6x real time (1280x720, 30 fps; 2.8x on 2026-12-15, commit 8e62f13) | ${VIDEO_RTF}x (wall $VIDEO_WALL s, CPU of cargotwin and ffmpeg $VIDEO_CPU s) | $(verdict "$VIDEO_RTF" 6 '>=') |"
-  echo "| rendering at least 500 frames/s at 640x480 (overview, HUD and shadows on) | $R640 frames/s (CPU $R640_CPU ms a frame) | $(verdict "$R640" 500 '>=') |"
-  echo "| rendering at least 200 frames/s at 1280x720 | $R720 frames/s (CPU $R720_CPU ms a frame) | $(verdict "$R720" 200 '>=') |"
+  echo "| rendering at least 500 frames/s at 640x480 (overview, HUD and shadows on; consecutive frames, as the video draws them) | $R640 frames/s (CPU $R640_CPU ms a frame; every frame drawn whole: $R640_WHOLE frames/s) | $(verdict "$R640" 500 '>=') |"
+  echo "| rendering at least 200 frames/s at 1280x720 | $R720 frames/s (CPU $R720_CPU ms a frame; every frame drawn whole: $R720_WHOLE frames/s) | $(verdict "$R720" 200 '>=') |"
   echo "| PNG snapshots at least 60 images/s at 1280x720 | $RPNG images/s (CPU $RPNG_CPU ms an image) | $(verdict "$RPNG" 60 '>=') |"
   echo
   echo "Wall-clock targets are judged on the median wall time, which other programs on the machine slow down (see the load"
