@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -92,6 +93,10 @@ bool write_all(int fd, const std::uint8_t* data, size_t n) {
 
 }  // namespace
 
+namespace {
+std::uint8_t luma(int r, int g, int b) { return static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16); }
+}  // namespace
+
 // BT.601, limited range (Y 16..235, Cb/Cr 16..240), what ffmpeg assumes for yuv420p without other
 // tags and what its rgb24 conversion made: Y per pixel, Cb and Cr from the mean of each 2x2 block.
 // Integer weights in 1/256 (the classic 66/129/25 set); sizes must be even.
@@ -102,7 +107,6 @@ void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out) {
   std::uint8_t* U = Y + static_cast<size_t>(w) * h;
   std::uint8_t* V = U + static_cast<size_t>(w / 2) * (h / 2);
   const std::uint8_t* px = img.rgb.data();
-  auto luma = [](int r, int g, int b) { return static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16); };
   // one pass over each pair of rows: the four Y of a 2x2 block and its Cb, Cr from the same loads
   for (int y = 0; y < h / 2; ++y) {
     const std::uint8_t* r0 = px + static_cast<size_t>(2 * y) * w * 3;
@@ -124,6 +128,54 @@ void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out) {
       vr[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
     }
   }
+}
+
+const std::vector<std::uint8_t>& Yuv420pSequence::convert(const Image& img) {
+  const int w = img.width, h = img.height;
+  if (last_.width != w || last_.height != h || yuv_.empty()) {
+    to_yuv420p(img, yuv_);
+    last_ = img;
+    return yuv_;
+  }
+  std::uint8_t* Y = yuv_.data();
+  std::uint8_t* U = Y + static_cast<size_t>(w) * h;
+  std::uint8_t* V = U + static_cast<size_t>(w / 2) * (h / 2);
+  const size_t row = static_cast<size_t>(w) * 3;
+  for (int y = 0; y < h / 2; ++y) {
+    // the span of pixels where either row of the pair differs from the last frame
+    int lo = w, hi = -1;
+    for (int k = 0; k < 2; ++k) {
+      const std::uint8_t* a = &img.rgb[(2 * static_cast<size_t>(y) + k) * row];
+      const std::uint8_t* b = &last_.rgb[(2 * static_cast<size_t>(y) + k) * row];
+      if (std::memcmp(a, b, row) == 0) continue;
+      size_t i = 0, j = row;
+      while (a[i] == b[i]) ++i;
+      while (a[j - 1] == b[j - 1]) --j;
+      lo = std::min(lo, static_cast<int>(i / 3)), hi = std::max(hi, static_cast<int>((j - 1) / 3));
+    }
+    if (hi < 0) continue;
+    const int x0 = lo / 2, x1 = hi / 2 + 1;  // 2x2 blocks [x0, x1)
+    const std::uint8_t* r0 = &img.rgb[2 * static_cast<size_t>(y) * row];
+    const std::uint8_t* r1 = r0 + row;
+    std::uint8_t* y0 = Y + static_cast<size_t>(2 * y) * w;
+    std::uint8_t* y1 = y0 + w;
+    for (int x = x0; x < x1; ++x) {
+      const int i = 6 * x;
+      const int ar = r0[i], ag = r0[i + 1], ab = r0[i + 2], br = r0[i + 3], bg = r0[i + 4], bb = r0[i + 5];
+      const int cr = r1[i], cg = r1[i + 1], cb = r1[i + 2], dr = r1[i + 3], dg = r1[i + 4], db = r1[i + 5];
+      y0[2 * x] = luma(ar, ag, ab);
+      y0[2 * x + 1] = luma(br, bg, bb);
+      y1[2 * x] = luma(cr, cg, cb);
+      y1[2 * x + 1] = luma(dr, dg, db);
+      const int r = (ar + br + cr + dr + 2) >> 2, g = (ag + bg + cg + dg + 2) >> 2, b = (ab + bb + cb + db + 2) >> 2;
+      U[static_cast<size_t>(y) * (w / 2) + x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
+      V[static_cast<size_t>(y) * (w / 2) + x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
+    }
+    for (int k = 0; k < 2; ++k)
+      std::memcpy(&last_.rgb[(2 * static_cast<size_t>(y) + k) * row + 6 * static_cast<size_t>(x0)],
+                  &img.rgb[(2 * static_cast<size_t>(y) + k) * row + 6 * static_cast<size_t>(x0)], 6 * static_cast<size_t>(x1 - x0));
+  }
+  return yuv_;
 }
 
 VideoWriter::~VideoWriter() {
@@ -195,14 +247,20 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
   return true;
 }
 
-bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out) const {
+bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out, Yuv420pSequence* seq) const {
   if (frame.width != width_ || frame.height != height_) {
     out.clear();
     return false;
   }
   // out's storage is reused when it has the size (to_yuv420p writes every byte)
-  if (yuv_) to_yuv420p(frame, out);
-  else out.assign(frame.rgb.begin(), frame.rgb.end());
+  if (yuv_ && seq) {
+    const std::vector<std::uint8_t>& y = seq->convert(frame);
+    out.assign(y.begin(), y.end());
+  } else if (yuv_) {
+    to_yuv420p(frame, out);
+  } else {
+    out.assign(frame.rgb.begin(), frame.rgb.end());
+  }
   return true;
 }
 

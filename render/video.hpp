@@ -27,6 +27,18 @@ struct VideoOptions {
 // frames go to ffmpeg; width and height must be even
 void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out);
 
+// to_yuv420p for a sequence of frames of one size: only the 2x2 blocks whose pixels differ from
+// the last frame's are converted again (each block's bytes depend on its four pixels alone, so the
+// result is to_yuv420p's; tested). A video's consecutive frames differ in a few places.
+class Yuv420pSequence {
+ public:
+  const std::vector<std::uint8_t>& convert(const Image& img);
+
+ private:
+  Image last_;
+  std::vector<std::uint8_t> yuv_;
+};
+
 class VideoWriter {
  public:
   VideoWriter() = default;
@@ -42,7 +54,8 @@ class VideoWriter {
   // write() in two halves, so that several threads can convert frames while one writes them in
   // order: the bytes a frame goes down the pipe as (yuv420p, or rgb24 for odd sizes; empty when
   // its size is wrong), made by any thread once the writer is open; then those bytes sent
-  bool convert(const Image& frame, std::vector<std::uint8_t>& out) const;
+  // (seq, when given: the converting thread's own sequence, for frames in their order)
+  bool convert(const Image& frame, std::vector<std::uint8_t>& out, Yuv420pSequence* seq = nullptr) const;
   bool write_converted(const std::vector<std::uint8_t>& bytes);
   // finish the stream, wait for ffmpeg and move the file into place; false + error() on failure
   bool close();

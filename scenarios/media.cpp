@@ -251,6 +251,7 @@ class VideoPipeline {
     // megabytes per frame cost more in page faults than the conversion itself
     render::Image picture;
     std::vector<std::uint8_t> bytes;
+    render::Yuv420pSequence yuv;  // this worker's frames, in their order: only what changed is converted
     for (;;) {
       Job j;
       {
@@ -272,7 +273,7 @@ class VideoPipeline {
       }
       if (why.empty()) {
         r->render(j.scene, picture);
-        if (!writer_->convert(picture, bytes)) why = "video.mp4 not written: a frame of the wrong size";
+        if (!writer_->convert(picture, bytes, &yuv)) why = "video.mp4 not written: a frame of the wrong size";
       }
       std::unique_lock lk(mu_);
       --drawing_;

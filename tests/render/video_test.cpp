@@ -197,3 +197,19 @@ TEST_CASE("frames go to ffmpeg in yuv420p as ffmpeg itself would convert them", 
   CHECK(mean_c <= 1.0);
   CHECK(worst_c <= 16);
 }
+
+TEST_CASE("a sequence of frames converts to the bytes of converting each frame alone", "[video]") {
+  // frames that differ in small moving places, in whole rows, at the edges, and not at all
+  Yuv420pSequence seq;
+  std::vector<std::uint8_t> alone;
+  for (int i = 0; i < 40; ++i) {
+    Image img = frame(64, 48, i);
+    if (i % 7 == 3) fill_rect(img, 0, 10 + i % 5, 64, 3, {200, 30, 90});                // whole rows
+    if (i % 5 == 1) img.set(63, 47, {static_cast<std::uint8_t>(i * 6), 0, 255});         // the last pixel
+    if (i % 4 == 2) img.set(0, 0, {255, static_cast<std::uint8_t>(i * 5), 0});           // the first
+    if (i == 20) img = frame(64, 48, 19);                                                // the same again
+    to_yuv420p(img, alone);
+    INFO("frame " << i);
+    CHECK(seq.convert(img) == alone);
+  }
+}
