@@ -61,6 +61,11 @@ Robot::Robot(sim::World& world, const RobotParams& p, double x, double y, double
     // axle carries it); Bullet's implicit gyroscopic step on this hinged body (axial inertia 10x the
     // others) slipped the tyres by 12% in a turn in place at 6 rad/s (bench/fidelity_bench)
     w.gyroscopic = false;
+    // a tyre at 12 rad/s turns 3.75 mm on its crown per 240 Hz step: its contact keeps its warm start
+    // over that (by Bullet's default of 1.6 mm it was new, and solved from zero, at every step above
+    // 0.38 m/s: the loaded robot's floor load swung 2.9-8.5 kN at cruise and the casters' damping and
+    // rolling resistance slowed it by 3%)
+    w.contact_cache_m = 0.005;
     wheels_[i] = world.add_body(w);
     world.add_hinge(chassis_, wheels_[i], {0, side * p.wheel_half_track_m, p.wheel_radius_m}, {0, 0, 0}, {0, 1, 0}, {0, 1, 0});
   }

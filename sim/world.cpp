@@ -45,6 +45,15 @@ bool part_friction(btManifoldPoint& cp, const btCollisionObjectWrapper* w0, int,
   return true;
 }
 
+// a sphere whose contact points are matched from step to step within a given distance (BodyDef::contact_cache_m)
+struct RollingSphere final : btSphereShape {
+  RollingSphere(btScalar r, btScalar cache) : btSphereShape(r), cache_m(cache) {}
+  btScalar getContactBreakingThreshold(btScalar factor) const override {
+    return btMax(cache_m, btSphereShape::getContactBreakingThreshold(factor));
+  }
+  btScalar cache_m;
+};
+
 }  // namespace
 
 struct World::Impl {
@@ -112,6 +121,7 @@ World::World(const WorldConfig& cfg) : impl_(std::make_unique<Impl>()), dt_(1.0 
   si.m_solverMode = SOLVER_USE_WARMSTARTING;
   // stop iterating once the impulses have converged (a fixed rule: deterministic)
   si.m_leastSquaresResidualThreshold = cfg.residual_threshold;
+  si.m_warmstartingFactor = cfg.warmstart_factor;
 }
 
 World::~World() {
@@ -133,7 +143,12 @@ BodyId World::add_body(const BodyDef& def) {
       case ShapePart::box: s = std::make_unique<btBoxShape>(local(p.half)); break;
       case ShapePart::cylinder_z: s = std::make_unique<btCylinderShapeZ>(local(p.half)); break;
       case ShapePart::cylinder_y: s = std::make_unique<btCylinderShape>(btVector3(p.half[0], p.half[2], p.half[0])); break;
-      case ShapePart::sphere: s = std::make_unique<btSphereShape>(p.half[0]); break;
+      case ShapePart::sphere:
+        if (def.contact_cache_m > 0)
+          s = std::make_unique<RollingSphere>(p.half[0], def.contact_cache_m);
+        else
+          s = std::make_unique<btSphereShape>(p.half[0]);
+        break;
     }
     s->setMargin(std::min(0.004, 0.5 * std::min({p.half[0], p.half[1], p.half[2]})));
     btTransform t;
@@ -310,7 +325,11 @@ void World::apply_torque(BodyId id, const Vec3& t) { impl_->get(id).body->applyT
 
 void World::apply_torque_in(BodyId id, BodyId frame, const Vec3& t) {
   const auto& basis = impl_->get(frame).body->getWorldTransform().getBasis();
-  impl_->get(id).body->applyTorque(basis * local(t));
+  // as the step's impulse, into the angular velocity now: Bullet's contact and friction rows read
+  // a body's angular velocity without the step's external torque (its joints do include it), so a
+  // drive torque given as a torque reached the tyre's friction a step late, and the tyre slipped by
+  // one step's spin-up, r T dt / J (2 cm/s at the stall torque), for as long as the torque lasted
+  impl_->get(id).body->applyTorqueImpulse(basis * local(t) * dt_);
 }
 
 Vec3 World::angular_velocity_in(BodyId id, BodyId frame) const {

@@ -57,6 +57,11 @@ struct BodyDef {
   double linear_damping = 0, angular_damping = 0;
   bool friction_anchor = true;  // sticking contacts keep their anchor (no creep under a steady load)
   bool gyroscopic = true;       // Bullet's (implicit) gyroscopic torque on the body's own spin
+  // > 0: a sphere part's contact points keep their cached impulses (the solver's warm start) while
+  // they move by up to this much on the sphere between two steps. Bullet's default is 2% of the
+  // radius (1.6 mm for a 75 mm tyre): a tyre rolling faster than 0.38 m/s then got a new contact,
+  // solved from zero, at every step (docs/FIDELITY.md)
+  double contact_cache_m = 0;
 };
 
 struct Pose {
@@ -76,6 +81,11 @@ struct WorldConfig {
   double physics_hz = 240;
   int solver_iterations = 20;
   double residual_threshold = 1e-7;  // the solver stops early below this squared residual
+  // each contact's impulses start from this share of the last step's (warm start). Bullet's 0.85
+  // threw 15% away every step, which a heavy body on a light one (the chassis with 500 kg on its
+  // 10 kg wheels, through hinges the solver does not warm-start) did not rebuild in 20 iterations:
+  // the axle sagged 0.16 mm and moved 380 N from the tyres to the sprung casters (docs/FIDELITY.md)
+  double warmstart_factor = 1.0;
   double gravity = 9.81;
 };
 
@@ -118,7 +128,8 @@ class World {
   const std::string& name(BodyId id) const;
 
   void apply_torque(BodyId id, const Vec3& torque_hold);       // for this step
-  // torque given in another body's local frame (right-handed, Bullet-style), applied to id
+  // torque given in another body's local frame (right-handed, Bullet-style), applied to id for this
+  // step (as the step's impulse, at once, so that the step's contacts see it)
   void apply_torque_in(BodyId id, BodyId frame, const Vec3& torque_local);
   // angular velocity of id expressed in frame's local axes (right-handed), rad/s
   Vec3 angular_velocity_in(BodyId id, BodyId frame) const;
