@@ -136,7 +136,18 @@ class HoldWorld {
   double gripper_t0_ = 0;
   bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
   double held_since_ = 0;
-  double stroke_v_ = 0;         // the clamp servo's current speed along the stroke, m/s
+  // the stroke's motion plan along the clamp's axis, in s = the distance covered from x0 towards the
+  // stroke's end: a rest-to-rest quintic over D in T (moving), or, while held, a cubic speed ramp
+  // from the speed and acceleration it had down to rest in T (stopping)
+  struct StrokePlan {
+    bool live = false, stopping = false;
+    double t0 = 0, T = 0, x0 = 0, dir = 1, D = 0, v0 = 0, a0 = 0;
+    double s(double t) const;  // planned distance at time t
+    double v(double t) const;  // planned speed at time t (>= 0 while moving)
+    double a(double t) const;
+  } plan_;
+  void plan_stroke(double x, double end, double t);  // from rest at x to the end
+  double stroke_accel_limit() const;  // the drive's thrust over the clamped container's mass, capped
   // sonar
   SonarFault sonar_fault_ = SonarFault::none;
   double sonar_sigma_fault_ = 0;

@@ -82,7 +82,15 @@ struct RobotParams {
   double front_range_sigma_m = 0.003;
   // the gripper: a 2-axis servo clamp that slides a container along the deck's rollers
   double gripper_reach_m = 0.5;        // from the deck centre to the cell in front (one cell)
-  double gripper_speed_m_s = 0.25;
+  // the stroke is a rest-to-rest quintic (minimum-jerk shape: its acceleration, and so the force on the
+  // braked chassis, starts and ends at zero), whose peak speed is this; its mean is 0.53 of it, and a
+  // 0.5 m stroke takes 2.7 s (about what the former 0.25 m/s trapezoid with its slow approach took)
+  double gripper_speed_m_s = 0.35;
+  // the stroke's peak acceleration, and the deceleration of a stroke stopped by a hold: at most this,
+  // and at most the drive's thrust over the container's mass (225 N, half the servo's force: 0.45 m/s^2
+  // at 500 kg; the bed's rolling resistance, 2% of the weight, stays within the servo's force on top)
+  double gripper_accel_m_s2 = 1.0;
+  double gripper_thrust_n = 225;
   // holds 500 kg through the hardest stop (1.5 a_dec = 0.675 m/s^2 needs 340 N; at 250 N a heavy
   // container slid in the clamp and jolted the braked robot), a third of the braked wheels' grip
   double gripper_max_force_n = 450;
