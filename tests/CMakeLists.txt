@@ -48,12 +48,10 @@ foreach(f ${catalog_files})
 endforeach()
 
 # the robot's physics against closed forms (docs/FIDELITY.md, written by the same program in full):
-# the bench's short version exits 1 when a figure leaves its tolerance. DISABLED (ctest lists it as
-# "Not Run (Disabled)"; run it with `ctest -R fidelity` after removing the property, or
-# `build/fidelity_bench --check`) while the robot misses some of its figures (issue 17; the FAIL rows of FIDELITY.md):
-# it is to be enabled with the model fix, never by widening a tolerance
+# the bench's short version exits 1 when a figure leaves its tolerance (enabled in session 7 with the
+# model fixes of issue 17, every tolerance as it was)
 add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
-set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300 DISABLED TRUE)
+set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300)
 
 # a controller compiled separately (C, a shared library), loaded by the twin through the C entry point
 add_library(test_plugin_controller MODULE sim/plugin_controller.c)
