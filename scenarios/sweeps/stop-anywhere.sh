@@ -13,8 +13,9 @@ out=${2:-build/sweep-stop-anywhere}
 runs=${3:-500}
 jobs=${4:--j2}
 # HOME_S: the simulated time at which the robot is back HOME without a fault, at 500 kg (the
-# slowest payload: 40.8 s, measured with `cargotwin run` on the base with the fault moved past the end)
-HOME_S=${HOME_S:-41}
+# slowest payload: about 41.2 s since session 7's gripper stroke, 40.8 s before it; measured with
+# `cargotwin run` on a 500 kg carry without a fault)
+HOME_S=${HOME_S:-41.5}
 status=0
 for kind in out-of-range silent; do
   "$bin" sweep "$here/stop-anywhere-$kind.json" --runs "$runs" "$jobs" --out "$out/$kind" \
