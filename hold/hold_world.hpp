@@ -4,8 +4,16 @@
 // opening, room for one container) with the sonar on its mount, the robot, and the containers.
 //
 // Built from a LayoutDef: every size comes from the layout (cell_m) or the robot's parameters.
-// Heights: the deck of the robot is at deck_top; the IOPort bed is 6 mm above it (a container slides
-// off it onto the deck), the slot beds 6 mm below it (a container slides off the deck into them).
+// Heights: the deck of the robot is at deck_top; the IOPort bed is 1.5 mm above it (a container slides
+// off it onto the deck), the slot beds 6 mm below it (a container slides off the deck into them). The
+// steps go down in the direction of the stroke, so that a container's leading edge never meets a face.
+// Each is as small as the deck's travel allows: a loaded deck dips at its front edge (the casters are
+// springs, up to their 3 mm bump stops) while a heavy container leaves it for a slot, hence 6 mm there;
+// the empty robot's deck, which receives a container from the IOPort, is at its ride height to a tenth
+// of a millimetre, and a smaller step is a smaller drop: with 6 mm the container, held level by the
+// clamp, was cantilevered off the bed's edge and fell 6 mm onto the deck as its rear left the bed
+// (9.5 cm/s at the braked chassis for 500 kg); with 1.5 mm the pitch that the cantilever gives the
+// robot sets the container's front down on the deck before its rear leaves the bed.
 // The sonar looks down on the IOPort bed from 0.75*DFREE above it, so an empty port reads 0.75*DFREE
 // (between DFREE/2 and DFREE) and a container (0.5*DFREE tall) reads 0.25*DFREE (below DFREE/2).
 //
@@ -101,7 +109,7 @@ class HoldWorld {
   const HoldWorldConfig& config() const { return cfg_; }
   robot::GridMap grid() const;
   double deck_top_m() const { return cfg_.robot.chassis_top_m + cfg_.robot.deck_thickness_m; }
-  double ioport_bed_top_m() const { return deck_top_m() + 0.006; }
+  double ioport_bed_top_m() const { return deck_top_m() + 0.0015; }
   double slot_bed_top_m() const { return deck_top_m() - 0.006; }
   double container_height_m() const { return 0.5 * cfg_.dfree_cm / 100.0; }
 
