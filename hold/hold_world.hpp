@@ -12,8 +12,9 @@
 // the empty robot's deck, which receives a container from the IOPort, is at its ride height to a tenth
 // of a millimetre, and a smaller step is a smaller drop: with 6 mm the container, held level by the
 // clamp, was cantilevered off the bed's edge and fell 6 mm onto the deck as its rear left the bed
-// (9.5 cm/s at the braked chassis for 500 kg); with 1.5 mm the pitch that the cantilever gives the
-// robot sets the container's front down on the deck before its rear leaves the bed.
+// (9.5 cm/s at the braked chassis for 500 kg, 9.3 for 300 kg); with 1.5 mm, 2.2 and 2.3 cm/s (measured
+// on 240 Hz traces of carries without a fault): the cantilever pitches the loaded robot, which brings
+// the deck up to the container before its rear leaves the bed, and what remains falls 1.5 mm.
 // The sonar looks down on the IOPort bed from 0.75*DFREE above it, so an empty port reads 0.75*DFREE
 // (between DFREE/2 and DFREE) and a container (0.5*DFREE tall) reads 0.25*DFREE (below DFREE/2).
 //
