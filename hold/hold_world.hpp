@@ -4,8 +4,17 @@
 // opening, room for one container) with the sonar on its mount, the robot, and the containers.
 //
 // Built from a LayoutDef: every size comes from the layout (cell_m) or the robot's parameters.
-// Heights: the deck of the robot is at deck_top; the IOPort bed is 6 mm above it (a container slides
-// off it onto the deck), the slot beds 6 mm below it (a container slides off the deck into them).
+// Heights: the deck of the robot is at deck_top; the IOPort bed is 1.5 mm above it (a container slides
+// off it onto the deck), the slot beds 6 mm below it (a container slides off the deck into them). The
+// steps go down in the direction of the stroke, so that a container's leading edge never meets a face.
+// Each is as small as the deck's travel allows: a loaded deck dips at its front edge (the casters are
+// springs, up to their 3 mm bump stops) while a heavy container leaves it for a slot, hence 6 mm there;
+// the empty robot's deck, which receives a container from the IOPort, is at its ride height to a tenth
+// of a millimetre, and a smaller step is a smaller drop: with 6 mm the container, held level by the
+// clamp, was cantilevered off the bed's edge and fell 6 mm onto the deck as its rear left the bed
+// (9.5 cm/s at the braked chassis for 500 kg, 9.3 for 300 kg); with 1.5 mm, 2.2 and 2.3 cm/s (measured
+// on 240 Hz traces of carries without a fault): the cantilever pitches the loaded robot, which brings
+// the deck up to the container before its rear leaves the bed, and what remains falls 1.5 mm.
 // The sonar looks down on the IOPort bed from 0.75*DFREE above it, so an empty port reads 0.75*DFREE
 // (between DFREE/2 and DFREE) and a container (0.5*DFREE tall) reads 0.25*DFREE (below DFREE/2).
 //
@@ -111,7 +120,7 @@ class HoldWorld {
   const HoldWorldConfig& config() const { return cfg_; }
   robot::GridMap grid() const;
   double deck_top_m() const { return cfg_.robot.chassis_top_m + cfg_.robot.deck_thickness_m; }
-  double ioport_bed_top_m() const { return deck_top_m() + 0.006; }
+  double ioport_bed_top_m() const { return deck_top_m() + 0.0015; }
   double slot_bed_top_m() const { return deck_top_m() - 0.006; }
   double container_height_m() const { return 0.5 * cfg_.dfree_cm / 100.0; }
 
@@ -146,7 +155,18 @@ class HoldWorld {
   double gripper_t0_ = 0;
   bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
   double held_since_ = 0;
-  double stroke_v_ = 0;         // the clamp servo's current speed along the stroke, m/s
+  // the stroke's motion plan along the clamp's axis, in s = the distance covered from x0 towards the
+  // stroke's end: a rest-to-rest quintic over D in T (moving), or, while held, a cubic speed ramp
+  // from the speed and acceleration it had down to rest in T (stopping)
+  struct StrokePlan {
+    bool live = false, stopping = false;
+    double t0 = 0, T = 0, x0 = 0, dir = 1, D = 0, v0 = 0, a0 = 0;
+    double s(double t) const;  // planned distance at time t
+    double v(double t) const;  // planned speed at time t (>= 0 while moving)
+    double a(double t) const;
+  } plan_;
+  void plan_stroke(double x, double end, double t);  // from rest at x to the end
+  double stroke_accel_limit() const;  // the drive's thrust over the clamped container's mass, capped
   // sonar
   SonarFault sonar_fault_ = SonarFault::none;
   double sonar_sigma_fault_ = 0;
