@@ -338,17 +338,20 @@ LegResult mujoco_leg(MjPeer& peer, const Recording& rec, const Leg& leg, const r
   return out;
 }
 
-// MuJoCo's contacts made stiffer than its defaults, towards Bullet's hard contacts: the shortest
-// time constant MuJoCo accepts (two steps) and a higher impedance. (Its no-slip pass on top of that,
-// 20 iterations, made the day diverge at once.)
-std::vector<MjContact> alternative_contacts(double dt) {
+// The peer's contacts: Bullet's are hard (a tyre on the floor does not sink or creep), so MuJoCo's
+// are made as hard as it allows: the shortest time constant it accepts (two steps) and a high
+// impedance. Its defaults (20 ms, 0.9..0.95) let a loaded tyre sink 0.13 mm and creep, which is
+// another robot; they are measured beside as the alternative. (MuJoCo's no-slip pass on top of the
+// stiff contacts, 20 iterations, made the day diverge at once.)
+MjContact hard_contact(double dt) {
   MjContact stiff;
   stiff.name = "stiff";
   stiff.solref_timeconst = 2 * dt;
   stiff.solimp_dmin = 0.99;
   stiff.solimp_dmax = 0.999;
-  return {stiff};
+  return stiff;
 }
+std::vector<MjContact> alternative_contacts(double) { return {MjContact{}}; }
 
 struct Model {
   mjModel* m = nullptr;
@@ -483,7 +486,7 @@ int main(int argc, char** argv) {
   mju_user_warning = [](const char* msg) { std::fprintf(stderr, "MuJoCo: %s\n", msg); };
   const hold::HoldWorld model_src(world_config(sc));
   const auto& rp = model_src.config().robot;
-  const MjContact contact;  // MuJoCo's own contact defaults
+  const MjContact contact = hard_contact(model_src.world().dt());  // as hard as Bullet's (hard_contact)
   Model model;
   if (!load(model, model_src, rec, contact, mjcf_out.empty() ? "twin_bench_hold.xml" : mjcf_out)) return 1;
   MjPeer peer(model.m, model_src, rec.specs);
@@ -666,8 +669,8 @@ int main(int argc, char** argv) {
     if (rec.legs_in_stroke) page << "\n" << rec.legs_in_stroke << " legs started during a gripper stroke (replayed with the clamp open).\n";
     page << "\nWhat still differs between the two models (bench/mujoco_peer.hpp says why each is as it is):\n\n"
          << "- Contacts: Bullet's are hard (sequential impulses, 20 iterations, split-impulse position correction); MuJoCo's are soft "
-            "(a reference acceleration with solref and solimp, its Newton solver): the wheels sink into the floor (the sinkage above) and "
-            "a loaded tyre creeps. The contact table's second row measures MuJoCo with its contacts as stiff as it allows.\n"
+            "(a reference acceleration with solref and solimp, its Newton solver), here set as stiff as its time step allows. With MuJoCo's "
+            "defaults the wheels sink into the floor and a loaded tyre creeps: the contact table's second row measures that.\n"
          << "- Friction: Bullet multiplies the two bodies' coefficients; the MJCF reproduces the products through geom priorities, exactly "
             "for the pairs that touch in the day (tyres, casters' housings and floor; containers on beds, deck and floor).\n"
          << "- The wheels: Bullet's wheel bodies have no gyroscopic term (robot/ddr.cpp); MuJoCo keeps the wheel body's own (its "
