@@ -128,8 +128,12 @@ void Robot::caster_forces() {
 
 void Robot::physics_step(const sim::Commands& cmd) {
   caster_forces();
+  // both wheels' speeds at the step's start, before either drive's impulse: an impulse moves the
+  // chassis at once, so reading the second wheel after the first one's reaction would give it
+  // another speed than the one the step starts with
+  const double w[2] = {wheel_speed(0), wheel_speed(1)};
   for (int i = 0; i < 2; ++i) {
-    const double t = drive_.torque(p_, i, wheel_speed(i), cmd, world_.dt(), torque_scale_[i]);
+    const double t = drive_.torque(p_, i, w[i], cmd, world_.dt(), torque_scale_[i]);
     torque_[i] = t;
     // forward torque = about +y on the wheel, the reaction about -y on the chassis
     world_.apply_torque_in(wheels_[i], chassis_, {0, t, 0});
