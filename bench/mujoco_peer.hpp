@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "hold/gripper.hpp"
 #include "hold/hold_world.hpp"
 #include "robot/ddr.hpp"
 #include "robot/params.hpp"
@@ -191,8 +192,7 @@ class MjPeer {
     for (std::size_t k = 0; k < ks_.size(); ++k) park(static_cast<int>(k));
     unclamp();
     gripper_ = sim::GripperState::empty;
-    stroke_v_ = 0;
-    held_ = false;
+    stroke_.stop();
     steps_ = 0;
     unstable_ = false;
   }
@@ -394,43 +394,46 @@ class MjPeer {
     const double x = relative(clamped_)[0];
     const double limit_s = 2.0 * reach_ / p_.gripper_speed_m_s + 3.0;
     const bool stroke = gripper_ == sim::GripperState::taking || gripper_ == sim::GripperState::releasing;
+    // HoldWorld's stroke: the same plan (hold::ClampStroke) with the same limits, the drive's
+    // thrust over the container's mass
+    const double a_max = std::min(p_.gripper_accel_m_s2, p_.gripper_thrust_n / std::max(ks_[static_cast<std::size_t>(clamped_)].mass_kg, 1e-6));
     if (stroke) {
-      // HoldWorld's stroke profile (its constants: 1 m/s^2, 3 /s near the end, 10 mm/s at least)
-      constexpr double stroke_accel = 1.0, approach = 3.0, v_min = 0.01;
       const double end = gripper_ == sim::GripperState::taking ? 0.0 : reach_;
-      if (cmd.gripper_hold && !held_) held_since_ = t;
-      if (!cmd.gripper_hold && held_) t0_ += t - held_since_;
-      held_ = cmd.gripper_hold;
-      const double want = held_ ? 0.0 : std::min(p_.gripper_speed_m_s, approach * std::abs(end - x) + v_min);
-      stroke_v_ += std::clamp(want - stroke_v_, -stroke_accel * dt, stroke_accel * dt);
+      double held_s = 0;
+      const double v_cmd = stroke_.step(x, end, t, dt, cmd.gripper_hold, p_.gripper_speed_m_s, a_max, held_s);
+      t0_ += held_s;
       // Bullet's servo drives the axis at that speed towards its end, slowed in the last step so as
       // not to pass it (btGeneric6DofSpring2Constraint: motor ERP 0.9). Here the weld's x target
       // moves at that speed and the constraint solver pulls the container along (an explicit
       // velocity servo would be unstable at the gain of Bullet's hard motor). No force limit:
-      // Bullet's 450 N is not reached by the default day's strokes (150 kg at most, at 1 m/s^2),
-      // but a jammed stroke would differ.
-      const double v = std::min(std::max(stroke_v_, 0.0), std::abs(end - stroke_x_) * 0.9 / dt);
+      // Bullet's 450 N is not reached by strokes planned within the 225 N thrust (and the beds'
+      // rolling resistance), but a jammed stroke would differ.
+      const double v = std::min(v_cmd, std::abs(end - stroke_x_) * 0.9 / dt);
       stroke_x_ += (end > stroke_x_ ? v : -v) * dt;
     } else {
-      held_ = false;
-      stroke_v_ = 0;
+      stroke_.stop();
     }
-    if (held_) return;
+    if (stroke_.held()) return;
+    const bool done = stroke_.done(t);
     if (gripper_ == sim::GripperState::taking) {
-      if (std::abs(x) < 0.008) {
-        gripper_ = sim::GripperState::holding;  // the axis held where it is
+      if (done && std::abs(x) < 0.008) {
+        gripper_ = sim::GripperState::holding;  // at rest on board: the axis held where it is
         stroke_x_ = x;
+        stroke_.stop();
       } else if (t - t0_ > limit_s) {
         unclamp();
         gripper_ = sim::GripperState::failed;
+        stroke_.stop();
       }
     } else if (gripper_ == sim::GripperState::releasing) {
-      if (x > reach_ - 0.008) {
+      if (done && x > reach_ - 0.008) {
         unclamp();
         gripper_ = sim::GripperState::empty;
+        stroke_.stop();
       } else if (t - t0_ > limit_s) {
         gripper_ = sim::GripperState::taking;
         t0_ = t;
+        stroke_.restart(x, 0.0, t, p_.gripper_speed_m_s, a_max);
       }
     }
   }
@@ -447,8 +450,8 @@ class MjPeer {
   robot::DriveLaw drive_;
   int clamped_ = -1;
   sim::GripperState gripper_ = sim::GripperState::empty;
-  double stroke_v_ = 0, stroke_x_ = 0, clamp_y_ = 0, t0_ = 0, held_since_ = 0;
-  bool held_ = false;
+  hold::ClampStroke stroke_;
+  double stroke_x_ = 0, clamp_y_ = 0, t0_ = 0;
   std::size_t steps_ = 0;
   double wheel_z_[2] = {0, 0};
   bool unstable_ = false;

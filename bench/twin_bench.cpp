@@ -676,8 +676,9 @@ int main(int argc, char** argv) {
          << "- The wheels: Bullet's wheel bodies have no gyroscopic term (robot/ddr.cpp); MuJoCo keeps the wheel body's own (its "
             "rotor inertia is the hinge's armature, without one).\n"
          << "- The clamp: a weld from the chassis to the container whose target moves along the stroke and follows the container in z; "
-            "the weld's damping acts on z as well, and the stroke has no force limit (Bullet's servo has 450 N, which the day's strokes do "
-            "not reach). The stroke's speed profile is HoldWorld::gripper_step's, copied: a change there must be made here too.\n"
+            "the weld's damping acts on z as well, and the stroke has no force limit (Bullet's servo has 450 N, which strokes planned "
+            "within the drive's 225 N thrust do not reach). The stroke is HoldWorld::gripper_step's: both follow hold::ClampStroke "
+            "(hold/gripper.hpp) with the same limits.\n"
          << "- The casters: the same force law in both (Robot::caster_forces, applied before each step from the step's starting state).\n"
          << "- Bullet lets a container set down in its bay sleep; MuJoCo 2.2.2 steps it (part of MuJoCo's time in the steps/s ratio).\n";
     std::ofstream(peer_md) << page.str();

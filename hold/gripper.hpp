@@ -21,6 +21,33 @@
 
 namespace cargotwin::hold {
 
+// The clamp's stroke along its axis, as a motion plan and the servo speed that follows it; a pure
+// calculation, so that HoldWorld::gripper_step (Bullet's servo) and bench/mujoco_peer.hpp (the
+// MuJoCo peer's clamp) drive the same stroke. The plan is a rest-to-rest quintic (its acceleration
+// starts and ends at zero and stays within a_max); while held (an alarm) a cubic speed ramp from
+// the plan's speed and acceleration down to rest; after the hold a new quintic from there.
+class ClampStroke {
+ public:
+  // one physics step of a stroke towards `end`, the clamp at x at time t (step dt), held =
+  // Commands::gripper_hold; v_peak is the quintic's peak speed, a_max the stroke's acceleration
+  // limit. Returns the speed (>= 0) to drive the clamp at towards end. held_s: how long a hold
+  // lasted when it ends on this step, else 0 (time held is not jamming time).
+  double step(double x, double end, double t, double dt, bool held, double v_peak, double a_max, double& held_s);
+  void restart(double x, double end, double t, double v_peak, double a_max);  // from rest at x to end
+  void stop();                   // no stroke (the clamp closed, let go or failed)
+  bool held() const { return held_; }
+  bool done(double t) const;     // the quintic ran its course: at rest at its end
+
+ private:
+  // s = the distance covered from x0 towards the stroke's end: a quintic over D in T (moving), or
+  // the cubic ramp from v0, a0 to rest in T (stopping)
+  bool live_ = false, stopping_ = false, held_ = false;
+  double t0_ = 0, T_ = 0, x0_ = 0, dir_ = 1, D_ = 0, v0_ = 0, a0_ = 0, held_since_ = 0;
+  double s(double t) const;  // planned distance at time t
+  double v(double t) const;  // planned speed at time t (>= 0 while moving)
+  double a(double t) const;
+};
+
 class Gripper final : public sim::Actor {
  public:
   const std::string& name() const override { return name_; }

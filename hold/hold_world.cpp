@@ -212,64 +212,37 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
   if (!clamp_) return;
   const double x = world_->servo_position(*clamp_, 0);
   const double limit_s = 2.0 * reach / p.gripper_speed_m_s + 3.0;
-  // the stroke follows a plan (plan_stroke): a rest-to-rest quintic, whose acceleration starts and
-  // ends at zero and stays within what the drive's thrust gives the container; while held (an alarm)
-  // a cubic speed ramp from the planned speed and acceleration down to rest, where the clamp keeps
-  // the container; after the hold a new quintic from there. The servo follows the plan's speed with
-  // a little of its position error. (A stroke whose acceleration stepped, 1 m/s^2 at any mass, and
-  // that locked while still moving at 3 cm/s, jolted the braked chassis: a 226 kg container held
-  // back with ~200 N pulled it to 1.6 cm/s within 40 ms.)
+  // the stroke follows a plan (ClampStroke, hold/gripper.hpp): a rest-to-rest quintic, whose
+  // acceleration starts and ends at zero and stays within what the drive's thrust gives the
+  // container; while held (an alarm) a cubic speed ramp down to rest, where the clamp keeps the
+  // container; after the hold a new quintic from there. (A stroke whose acceleration stepped, 1 m/s^2
+  // at any mass, and that locked while still moving at 3 cm/s, jolted the braked chassis: a 226 kg
+  // container held back with ~200 N pulled it to 1.6 cm/s within 40 ms.)
   const bool stroke = gripper_state_ == sim::GripperState::taking || gripper_state_ == sim::GripperState::releasing;
   const double end = gripper_state_ == sim::GripperState::taking ? 0.0 : reach;
-  const double dt = world_->dt();
   if (stroke) {
-    const bool held = cmd.gripper_hold;
-    if (held && !gripper_held_) {
-      held_since_ = t;
-      // from the plan's own speed and acceleration (continuous force on the container), down to rest
-      const double v0 = std::max(0.0, plan_.v(t)), a0 = plan_.a(t);
-      if (plan_.live) {
-        plan_.x0 += plan_.dir * plan_.s(t);
-      } else {
-        plan_.x0 = x;
-        plan_.dir = end >= x ? 1.0 : -1.0;
-      }
-      plan_.t0 = t;
-      plan_.stopping = true;
-      plan_.v0 = v0;
-      plan_.a0 = a0;
-      // the cubic's largest deceleration is 1.5 v0 / T (from a0 = 0)
-      plan_.T = std::max(1.5 * v0 / stroke_accel_limit(), 0.05);
-      plan_.live = true;
-    }
-    if (!held && gripper_held_) {
-      gripper_t0_ += t - held_since_;  // time held is not jamming time
-      plan_stroke(x, end, t);
-    }
-    gripper_held_ = held;
-    if (!plan_.live) plan_stroke(x, end, t);
-    const double s_now = (x - plan_.x0) * plan_.dir;
-    const double v_cmd = std::max(0.0, plan_.v(t + 0.5 * dt) + 10.0 * (plan_.s(t + dt) - s_now));
+    double held_s = 0;
+    const double v_cmd = stroke_.step(x, end, t, world_->dt(), cmd.gripper_hold, p.gripper_speed_m_s, stroke_accel_limit(), held_s);
+    gripper_t0_ += held_s;  // time held is not jamming time
     world_->set_servo(*clamp_, 0, end, v_cmd, p.gripper_max_force_n);
   } else {
-    gripper_held_ = false;
-    plan_.live = false;
+    stroke_.stop();
   }
-  if (gripper_held_) return;
-  const bool plan_done = plan_.live && !plan_.stopping && t + 1e-9 >= plan_.t0 + plan_.T;
+  if (stroke_.held()) return;
+  const bool plan_done = stroke_.done(t);
   if (gripper_state_ == sim::GripperState::taking) {
     if (plan_done && std::abs(x) < 0.008) {
       // on board, at rest: the clamp closes (the axis is held where it is, rigidly)
       gripper_state_ = sim::GripperState::holding;
       world_->lock_axis(*clamp_, 0, x);
-      plan_.live = false;
+      stroke_.stop();
     } else if (t - gripper_t0_ > limit_s) {
       world_->remove_joint(*clamp_);
       clamp_.reset();
       clamped_ = -1;
       gripper_state_ = sim::GripperState::failed;
       gripper_fault_ = sim::GripperFault::jammed_taking;
-      plan_.live = false;
+      stroke_.stop();
     }
   } else if (gripper_state_ == sim::GripperState::releasing) {
     if (plan_done && x > reach - 0.008) {
@@ -279,13 +252,13 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
       clamp_.reset();
       clamped_ = -1;
       gripper_state_ = sim::GripperState::empty;
-      plan_.live = false;
+      stroke_.stop();
     } else if (t - gripper_t0_ > limit_s) {
       // jammed on the way out: pull it back on board and say so
       gripper_state_ = sim::GripperState::taking;
       gripper_fault_ = sim::GripperFault::jammed_releasing;
       gripper_t0_ = t;
-      plan_stroke(x, 0.0, t);
+      stroke_.restart(x, 0.0, t, p.gripper_speed_m_s, stroke_accel_limit());
     }
   }
 }
@@ -294,40 +267,6 @@ double HoldWorld::stroke_accel_limit() const {
   const auto& p = cfg_.robot;
   const double m = clamped_ >= 0 ? containers_[static_cast<std::size_t>(clamped_)].mass_kg : 0.0;
   return std::min(p.gripper_accel_m_s2, p.gripper_thrust_n / std::max(m, 1e-6));
-}
-
-void HoldWorld::plan_stroke(double x, double end, double t) {
-  const auto& p = cfg_.robot;
-  plan_.live = true;
-  plan_.stopping = false;
-  plan_.t0 = t;
-  plan_.x0 = x;
-  plan_.dir = end >= x ? 1.0 : -1.0;
-  plan_.D = std::abs(end - x);
-  // the quintic's peak speed is 1.875 D / T and its peak acceleration 5.77 D / T^2
-  const double a_max = stroke_accel_limit();
-  plan_.T = std::max({1.875 * plan_.D / p.gripper_speed_m_s, std::sqrt(5.7735 * plan_.D / a_max), 0.2});
-}
-
-double HoldWorld::StrokePlan::s(double t) const {
-  if (!live) return 0;
-  const double u = std::clamp((t - t0) / T, 0.0, 1.0);
-  if (stopping) return T * (v0 * u + a0 * T * u * u / 2 + (-3 * v0 - 2 * a0 * T) * u * u * u / 3 + (2 * v0 + a0 * T) * u * u * u * u / 4);
-  return D * u * u * u * (10 - 15 * u + 6 * u * u);
-}
-
-double HoldWorld::StrokePlan::v(double t) const {
-  if (!live) return 0;
-  const double u = std::clamp((t - t0) / T, 0.0, 1.0);
-  if (stopping) return v0 + a0 * T * u + (-3 * v0 - 2 * a0 * T) * u * u + (2 * v0 + a0 * T) * u * u * u;
-  return D / T * 30 * u * u * (1 - u) * (1 - u);
-}
-
-double HoldWorld::StrokePlan::a(double t) const {
-  if (!live) return 0;
-  const double u = std::clamp((t - t0) / T, 0.0, 1.0);
-  if (stopping) return a0 + (2 * (-3 * v0 - 2 * a0 * T) * u + 3 * (2 * v0 + a0 * T) * u * u) / T;
-  return D / (T * T) * 60 * u * (1 - u) * (1 - 2 * u);
 }
 
 double HoldWorld::sonar_reading() {

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "hold/gripper.hpp"
 #include "hold/layout.hpp"
 #include "hold/sonar_device.hpp"
 #include "robot/ddr.hpp"
@@ -153,19 +154,7 @@ class HoldWorld {
   sim::GripperState gripper_state_ = sim::GripperState::empty;
   sim::GripperFault gripper_fault_ = sim::GripperFault::none;
   double gripper_t0_ = 0;
-  bool gripper_held_ = false;   // a stroke stopped by Commands::gripper_hold
-  double held_since_ = 0;
-  // the stroke's motion plan along the clamp's axis, in s = the distance covered from x0 towards the
-  // stroke's end: a rest-to-rest quintic over D in T (moving), or, while held, a cubic speed ramp
-  // from the speed and acceleration it had down to rest in T (stopping)
-  struct StrokePlan {
-    bool live = false, stopping = false;
-    double t0 = 0, T = 0, x0 = 0, dir = 1, D = 0, v0 = 0, a0 = 0;
-    double s(double t) const;  // planned distance at time t
-    double v(double t) const;  // planned speed at time t (>= 0 while moving)
-    double a(double t) const;
-  } plan_;
-  void plan_stroke(double x, double end, double t);  // from rest at x to the end
+  ClampStroke stroke_;          // the stroke's plan and its hold (Commands::gripper_hold)
   double stroke_accel_limit() const;  // the drive's thrust over the clamped container's mass, capped
   // sonar
   SonarFault sonar_fault_ = SonarFault::none;
