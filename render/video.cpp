@@ -95,6 +95,22 @@ bool write_all(int fd, const std::uint8_t* data, size_t n) {
 
 namespace {
 std::uint8_t luma(int r, int g, int b) { return static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16); }
+// the 2x2 block x of the row pair r0, r1 (RGB8): its four Y into y0, y1 and its Cb, Cr into u[x], v[x]
+// (BT.601 limited range, the chroma of the block's mean), one conversion for the whole frame and the
+// changed blocks alike
+inline void block_to_yuv(const std::uint8_t* r0, const std::uint8_t* r1, int x, std::uint8_t* y0, std::uint8_t* y1, std::uint8_t* u,
+                         std::uint8_t* v) {
+  const int i = 6 * x;
+  const int ar = r0[i], ag = r0[i + 1], ab = r0[i + 2], br = r0[i + 3], bg = r0[i + 4], bb = r0[i + 5];
+  const int cr = r1[i], cg = r1[i + 1], cb = r1[i + 2], dr = r1[i + 3], dg = r1[i + 4], db = r1[i + 5];
+  y0[2 * x] = luma(ar, ag, ab);
+  y0[2 * x + 1] = luma(br, bg, bb);
+  y1[2 * x] = luma(cr, cg, cb);
+  y1[2 * x + 1] = luma(dr, dg, db);
+  const int r = (ar + br + cr + dr + 2) >> 2, g = (ag + bg + cg + dg + 2) >> 2, b = (ab + bb + cb + db + 2) >> 2;
+  u[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
+  v[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
+}
 }  // namespace
 
 // BT.601, limited range (Y 16..235, Cb/Cr 16..240), what ffmpeg assumes for yuv420p without other
@@ -115,18 +131,7 @@ void to_yuv420p(const Image& img, std::vector<std::uint8_t>& out) {
     std::uint8_t* y1 = y0 + w;
     std::uint8_t* ur = U + static_cast<size_t>(y) * (w / 2);
     std::uint8_t* vr = V + static_cast<size_t>(y) * (w / 2);
-    for (int x = 0; x < w / 2; ++x) {
-      const int i = 6 * x;
-      const int ar = r0[i], ag = r0[i + 1], ab = r0[i + 2], br = r0[i + 3], bg = r0[i + 4], bb = r0[i + 5];
-      const int cr = r1[i], cg = r1[i + 1], cb = r1[i + 2], dr = r1[i + 3], dg = r1[i + 4], db = r1[i + 5];
-      y0[2 * x] = luma(ar, ag, ab);
-      y0[2 * x + 1] = luma(br, bg, bb);
-      y1[2 * x] = luma(cr, cg, cb);
-      y1[2 * x + 1] = luma(dr, dg, db);
-      const int r = (ar + br + cr + dr + 2) >> 2, g = (ag + bg + cg + dg + 2) >> 2, b = (ab + bb + cb + db + 2) >> 2;
-      ur[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
-      vr[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
-    }
+    for (int x = 0; x < w / 2; ++x) block_to_yuv(r0, r1, x, y0, y1, ur, vr);
   }
 }
 
@@ -159,18 +164,9 @@ const std::vector<std::uint8_t>& Yuv420pSequence::convert(const Image& img) {
     const std::uint8_t* r1 = r0 + row;
     std::uint8_t* y0 = Y + static_cast<size_t>(2 * y) * w;
     std::uint8_t* y1 = y0 + w;
-    for (int x = x0; x < x1; ++x) {
-      const int i = 6 * x;
-      const int ar = r0[i], ag = r0[i + 1], ab = r0[i + 2], br = r0[i + 3], bg = r0[i + 4], bb = r0[i + 5];
-      const int cr = r1[i], cg = r1[i + 1], cb = r1[i + 2], dr = r1[i + 3], dg = r1[i + 4], db = r1[i + 5];
-      y0[2 * x] = luma(ar, ag, ab);
-      y0[2 * x + 1] = luma(br, bg, bb);
-      y1[2 * x] = luma(cr, cg, cb);
-      y1[2 * x + 1] = luma(dr, dg, db);
-      const int r = (ar + br + cr + dr + 2) >> 2, g = (ag + bg + cg + dg + 2) >> 2, b = (ab + bb + cb + db + 2) >> 2;
-      U[static_cast<size_t>(y) * (w / 2) + x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
-      V[static_cast<size_t>(y) * (w / 2) + x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
-    }
+    std::uint8_t* ur = U + static_cast<size_t>(y) * (w / 2);
+    std::uint8_t* vr = V + static_cast<size_t>(y) * (w / 2);
+    for (int x = x0; x < x1; ++x) block_to_yuv(r0, r1, x, y0, y1, ur, vr);
     for (int k = 0; k < 2; ++k)
       std::memcpy(&last_.rgb[(2 * static_cast<size_t>(y) + k) * row + 6 * static_cast<size_t>(x0)],
                   &img.rgb[(2 * static_cast<size_t>(y) + k) * row + 6 * static_cast<size_t>(x0)], 6 * static_cast<size_t>(x1 - x0));
