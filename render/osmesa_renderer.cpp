@@ -1114,4 +1114,6 @@ std::unique_ptr<Renderer::Impl> detail::make_osmesa(const RenderOptions& opts, s
   }
 }
 
+bool detail::preload_osmesa() { return detail::load_gl(nullptr); }
+
 }  // namespace cargotwin::render

@@ -78,6 +78,8 @@ std::unique_ptr<Renderer> Renderer::create(const RenderOptions& opts) {
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
 }
 
+bool Renderer::preload(Backend backend) { return backend == Backend::null || detail::preload_osmesa(); }
+
 std::unique_ptr<Renderer> Renderer::create_null(const RenderOptions& opts) {
   RenderOptions o = opts;
   o.backend = Backend::null;
@@ -118,6 +120,7 @@ std::unique_ptr<Renderer::Impl> detail::make_osmesa(const RenderOptions&, std::s
   if (why) *why = "built without OpenGL (CARGOTWIN_WITH_RENDER=OFF)";
   return nullptr;
 }
+bool detail::preload_osmesa() { return false; }
 #endif
 
 }  // namespace cargotwin::render

@@ -76,6 +76,10 @@ class Renderer {
   // not 1/2/4), or for backend osmesa when it cannot start.
   static std::unique_ptr<Renderer> create(const RenderOptions& opts = {});
   static std::unique_ptr<Renderer> create_null(const RenderOptions& opts = {});
+  // loads the backend's library (libOSMesa and LLVM: ~0.05 s of relocations) without starting a
+  // context, so no thread is made: a process forked afterwards finds it loaded. false when it
+  // cannot be loaded (create() then says why); true for the null backend
+  static bool preload(Backend backend = Backend::automatic);
 
   // RGB8, width * height * 3, top row first. The null backend returns a black image.
   Image render(const sim::SceneView& scene);

@@ -10,10 +10,14 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <mutex>
+#include <utility>
 #include <vector>
 
 extern char** environ;
@@ -190,17 +194,26 @@ int VideoWriter::wait_child() {
 }
 
 bool VideoWriter::ffmpeg_available(const std::string& ffmpeg) {
+  static std::mutex mu;
+  static std::map<std::pair<std::string, std::string>, bool> known;  // (program, PATH) -> answer
+  const char* path_env = std::getenv("PATH");
+  const auto key = std::make_pair(ffmpeg, std::string(path_env ? path_env : ""));
+  std::lock_guard lock(mu);
+  if (const auto it = known.find(key); it != known.end()) return it->second;
   pid_t pid = -1;
-  if (spawn({ffmpeg, "-hide_banner", "-version"}, -1, "", &pid) != 0) return false;
-  return wait_for(pid) == 0;
+  const bool ok = spawn({ffmpeg, "-hide_banner", "-version"}, -1, "", &pid) == 0 && wait_for(pid) == 0;
+  known.emplace(key, ok);
+  return ok;
 }
 
 bool VideoWriter::open(const std::string& path, int width, int height, const VideoOptions& opts) {
   if (is_open()) abort();
   error_.clear();
   frames_ = 0;
+  seq_ = {};
   if (width <= 0 || height <= 0) return fail("video size " + std::to_string(width) + "x" + std::to_string(height) + " must be positive");
   if (opts.fps <= 0) return fail("video fps = " + std::to_string(opts.fps) + " must be > 0");
+  if (opts.threads < 0) return fail("video threads = " + std::to_string(opts.threads) + " must be >= 0 (0: ffmpeg's choice)");
   path_ = path;
   width_ = width;
   height_ = height;
@@ -219,7 +232,9 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
                                    "-framerate", std::to_string(opts.fps), "-i", "pipe:0", "-an"};
   // yuv420p needs even sizes: pad odd ones by a pixel
   if (width % 2 || height % 2) args.insert(args.end(), {"-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"});
-  args.insert(args.end(), {"-c:v", "libx264", "-preset", opts.preset, "-crf", std::to_string(opts.crf), "-pix_fmt",
+  args.insert(args.end(), {"-c:v", "libx264", "-preset", opts.preset, "-crf", std::to_string(opts.crf)});
+  if (opts.threads > 0) args.insert(args.end(), {"-threads", std::to_string(opts.threads)});
+  args.insert(args.end(), {"-pix_fmt",
                            "yuv420p", "-r", std::to_string(opts.fps), "-movflags", "+faststart", "-f", "mp4", tmp_});
 
   // the pipe's ends close on exec, so the child holds only its stdin copy and ffmpeg sees EOF
@@ -262,10 +277,11 @@ bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out, Yu
 
 bool VideoWriter::write(const Image& frame) {
   if (!is_open()) return fail("write on a video that is not open");
-  if (!convert(frame, yuv_buf_))
+  if (frame.width != width_ || frame.height != height_)
     return fail("frame " + std::to_string(frame.width) + "x" + std::to_string(frame.height) + " does not match the video's " +
                 std::to_string(width_) + "x" + std::to_string(height_));
-  return write_converted(yuv_buf_);
+  // frames come in their order here: only the blocks that changed are converted again
+  return write_converted(yuv_ ? seq_.convert(frame) : frame.rgb);
 }
 
 bool VideoWriter::write_converted(const std::vector<std::uint8_t>& bytes) {

@@ -21,6 +21,10 @@ struct VideoOptions {
   int crf = 20;                    // x264 quality (0 lossless .. 51 worst)
   std::string preset = "veryfast"; // x264 speed/size trade-off
   std::string ffmpeg = "ffmpeg";   // the program: a name looked up in PATH, or a path
+  // x264's threads; 0: ffmpeg's choice, by the machine's cores. The output depends on the number
+  // of threads, so a fixed number gives the same file on any machine (and for a short clip made
+  // beside other runs, one thread costs less CPU than several)
+  int threads = 0;
 };
 
 // RGB8 to planar YUV 4:2:0 (BT.601, limited range; Y plane, then Cb, then Cr), as the video's
@@ -65,7 +69,8 @@ class VideoWriter {
   bool is_open() const { return pid_ > 0; }
   int frames() const { return frames_; }
   const std::string& error() const { return error_; }
-  // whether the program can be started at all (runs `ffmpeg -version`)
+  // whether the program can be started at all (runs `ffmpeg -version` once per program and PATH
+  // in a process, ~0.1 s: the answer is kept, and a process forked later inherits it)
   static bool ffmpeg_available(const std::string& ffmpeg = "ffmpeg");
 
  private:
@@ -76,7 +81,7 @@ class VideoWriter {
   int width_ = 0, height_ = 0, frames_ = 0;
   int fd_ = -1;      // the pipe's write end
   bool yuv_ = false; // frames go down the pipe as yuv420p (even sizes), else rgb24
-  std::vector<std::uint8_t> yuv_buf_;
+  Yuv420pSequence seq_;  // write()'s frames, since open()
   pid_t pid_ = -1;
   std::string error_;
 };

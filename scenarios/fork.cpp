@@ -25,6 +25,13 @@ namespace cargotwin::scenarios {
 namespace fs = std::filesystem;
 using clock_type = std::chrono::steady_clock;
 
+std::size_t threads_in_process() {
+  std::error_code ec;
+  std::size_t n = 0;
+  for (fs::directory_iterator it("/proc/self/task", ec), end; !ec && it != end; it.increment(ec)) ++n;
+  return ec ? 0 : n;
+}
+
 std::string start_difference(const ScenarioDef& base, const ScenarioDef& variant) {
   // what only the document, the expectations or the timeline hold; the seed is the caller's
   static const std::set<std::string> later{"name", "description", "expect", "timeline", "seed"};
@@ -264,6 +271,7 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
   MediaOptions mo;
   mo.out_dir = base_dir;
   Media media(mo);
+  if (any_fork) media.prepare_fork();
   RunOptions ro;
   ro.interrupt = &g_fork_interrupt;
   media.hook(ro);
@@ -310,6 +318,12 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
             if (running >= child_limit) pause();
           }
           if (g_fork_interrupt.load()) break;
+          if (const std::size_t n = threads_in_process(); n != 1) {
+            v.forkable = false;
+            v.o.why_not = "the sweep's process has " + (n ? std::to_string(n) + " threads" : std::string("threads that cannot be counted")) +
+                          ", and fork() would copy only one";
+            continue;
+          }
           std::fflush(nullptr);  // else both would write what is buffered
           const pid_t pid = fork();
           if (pid == 0) child(*base, media, v, old_mask);

@@ -53,6 +53,10 @@ struct DueWatch {
   bool due_by(const std::vector<sim::Message>& log, double t);
 };
 
+// the threads of this process (Linux: /proc/self/task), 0 when that cannot be read. fork() copies
+// only the calling thread, so a process is forked off only while this is 1.
+std::size_t threads_in_process();
+
 struct ForkVariant {
   std::size_t index = 0;
   std::string file, name, dir;  // its variant file, run name, output folder

@@ -22,6 +22,7 @@
 #include "render/image.hpp"
 #include "render/renderer.hpp"
 #include "render/video.hpp"
+#include "scenarios/fork.hpp"
 
 namespace cargotwin::scenarios {
 
@@ -128,15 +129,17 @@ class PngPool {
  public:
   ~PngPool() { wait(); }
   // one image into one or more files (the same picture under several names)
-  void submit(std::shared_ptr<const render::Image> img, std::vector<std::string> paths) {
-    std::unique_lock lk(mu_);
-    if (workers_.empty()) {
-      const unsigned n = std::clamp(std::thread::hardware_concurrency(), 1u, 4u);
-      for (unsigned i = 0; i < n; ++i) workers_.emplace_back([this] { work(); });
-    }
-    room_.wait(lk, [&] { return jobs_.size() < max_queued; });
-    jobs_.push_back({std::move(img), std::move(paths)});
-    ready_.notify_one();
+  void submit(std::shared_ptr<const render::Image> img, std::vector<std::string> paths) { push({std::move(img), {}, std::move(paths)}); }
+  // the same for an image the caller gives up: once written, spare() hands it out again
+  void submit_spare(std::unique_ptr<render::Image> img, std::vector<std::string> paths) { push({{}, std::move(img), std::move(paths)}); }
+  // a written image given up by submit_spare, or a new one: frames drawn into storage that is
+  // already there (a fresh 1280x720 image cost more in page faults than drawing it did)
+  std::unique_ptr<render::Image> spare() {
+    std::lock_guard lk(mu_);
+    if (spare_.empty()) return std::make_unique<render::Image>();
+    auto img = std::move(spare_.back());
+    spare_.pop_back();
+    return img;
   }
   // waits for every job; returns the errors, and the paths that were not written
   void wait() {
@@ -156,8 +159,19 @@ class PngPool {
  private:
   struct Job {
     std::shared_ptr<const render::Image> img;
+    std::unique_ptr<render::Image> own;  // or this one, kept for spare() once written
     std::vector<std::string> paths;
   };
+  void push(Job j) {
+    std::unique_lock lk(mu_);
+    if (workers_.empty()) {
+      const unsigned n = std::clamp(std::thread::hardware_concurrency(), 1u, 4u);
+      for (unsigned i = 0; i < n; ++i) workers_.emplace_back([this] { work(); });
+    }
+    room_.wait(lk, [&] { return jobs_.size() < max_queued; });
+    jobs_.push_back(std::move(j));
+    ready_.notify_one();
+  }
   void work() {
     for (;;) {
       Job j;
@@ -169,7 +183,7 @@ class PngPool {
         jobs_.pop_front();
         room_.notify_one();
       }
-      const std::vector<std::uint8_t> png = render::encode_png(*j.img);
+      const std::vector<std::uint8_t> png = render::encode_png(j.own ? *j.own : *j.img);
       for (const auto& p : j.paths) {
         std::string err;
         if (write_bytes(p, png, &err)) continue;
@@ -177,11 +191,16 @@ class PngPool {
         errors.push_back(err);
         failed.insert(p);
       }
+      if (j.own) {
+        std::lock_guard lk(mu_);
+        spare_.push_back(std::move(j.own));
+      }
     }
   }
   std::mutex mu_;
   std::condition_variable ready_, room_;
   std::deque<Job> jobs_;
+  std::vector<std::unique_ptr<render::Image>> spare_;
   std::vector<std::thread> workers_;
   bool closing_ = false;
 };
@@ -420,7 +439,39 @@ struct Media::Impl {
     return slot.get();
   }
 
+  render::Renderer* evidence_renderer() {
+    return o.evidence_samples == o.still_samples ? renderer(still_r, o.still_samples) : renderer(evidence_r, o.evidence_samples);
+  }
+
+  // prepare_fork's renderer: made, and one frame drawn (shaders compiled, label textures made),
+  // in the process children are forked off, so that a failed child draws its evidence with it as
+  // it is. fork() copies only the calling thread: a renderer that leaves a thread behind (llvmpipe
+  // rasterising in threads of its own) cannot be shared, and is not kept.
+  bool warm_for_fork = false;
+  void warm(const sim::SceneView& s) {
+    warm_for_fork = false;
+    // llvmpipe rasterising in the caller's thread (its pixels do not depend on it), without
+    // Mesa's on-disk shader cache (written by a thread of its own; the children compile nothing):
+    // read when the process's first context is made, so set only for it, and never over the
+    // user's own setting (then no renderer is made here)
+    const bool set_lp = !std::getenv("LP_NUM_THREADS"), set_cache = !std::getenv("MESA_SHADER_CACHE_DISABLE");
+    if (set_lp) setenv("LP_NUM_THREADS", "0", 0);
+    if (set_cache) setenv("MESA_SHADER_CACHE_DISABLE", "true", 0);
+    const auto is = [](const char* var, std::string_view v) { return std::string_view(std::getenv(var)) == v; };
+    if (is("LP_NUM_THREADS", "0") && is("MESA_SHADER_CACHE_DISABLE", "true")) {
+      auto& slot = o.evidence_samples == o.still_samples ? still_r : evidence_r;
+      if (render::Renderer* r = evidence_renderer()) {
+        render::Image scratch;
+        r->render(s, scratch);
+        if (threads_in_process() != 1) slot.reset();
+      }
+    }
+    if (set_lp) unsetenv("LP_NUM_THREADS");
+    if (set_cache) unsetenv("MESA_SHADER_CACHE_DISABLE");
+  }
+
   void frame(double t, const sim::SceneView& s) {
+    if (warm_for_fork) warm(s);
     if (video_on) {
       if (!video_thread.running()) video_thread.start(view_options(1), &video, video_workers());
       video_thread.push(s);
@@ -550,7 +601,7 @@ struct Media::Impl {
         if (k.t <= hi) best = &k;
       frames.push_back(best);
     }
-    auto* rr = o.evidence_samples == o.still_samples ? renderer(still_r, o.still_samples) : renderer(evidence_r, o.evidence_samples);
+    auto* rr = evidence_renderer();
     if (!rr) return;
     std::error_code ec;
     fs::create_directories(path("evidence"), ec);
@@ -559,6 +610,7 @@ struct Media::Impl {
     const double rate = o.evidence_hz / static_cast<double>(stride);
     vo.fps = std::max(1, static_cast<int>(std::lround(rate)));
     vo.ffmpeg = o.ffmpeg;
+    vo.threads = 1;  // a short clip, often made beside other runs (a sweep's): the same file on any machine
     bool clip_on = render::VideoWriter::ffmpeg_available(o.ffmpeg) && clip.open(path("evidence/evidence.mp4"), o.width, o.height, vo);
     // PNGs (the costly part: zlib) at evidence_png_hz and of the last frame, when the clip has
     // every frame; of every frame when there is no clip
@@ -566,10 +618,12 @@ struct Media::Impl {
     double next_png = frames.front()->t;
     std::vector<std::string> files;
     int n = 0;
+    std::unique_ptr<render::Image> img;  // drawn into again by the next frame unless it goes to a PNG
     for (const Kept* k : frames) {
       const bool as_png = k == frames.back() || k->t + 1e-9 >= next_png;
       if (!as_png && !clip_on) continue;
-      auto img = std::make_shared<render::Image>(rr->render(k->scene));
+      if (!img) img = pngs.spare();
+      rr->render(k->scene, *img);
       failure_banner(*img, k->t, fail_t, fail_what);
       if (clip_on && !clip.write(*img)) {
         warnings.push_back("evidence/evidence.mp4 not written: " + clip.error());
@@ -580,7 +634,7 @@ struct Media::Impl {
       while (next_png <= k->t + 1e-9) next_png += std::max(png_dt, 1e-6);
       const std::string rel = "evidence/" + counter(++n) + "-" + time_tag(k->t) + ".png";
       files.push_back(rel);
-      pngs.submit(std::move(img), {path(rel)});
+      pngs.submit_spare(std::move(img), {path(rel)});
     }
     pngs.wait();
     for (const auto& e : pngs.errors) warnings.push_back("evidence not written: " + e);
@@ -680,6 +734,14 @@ void Media::hook(RunOptions& opt) {
       impl_->hold_change(t, msg, s);
     };
   }
+}
+
+void Media::prepare_fork() {
+  Impl& m = *impl_;
+  if (!m.o.evidence) return;
+  render::VideoWriter::ffmpeg_available(m.o.ffmpeg);
+  if (!render::Renderer::preload(m.o.backend) || m.o.backend == render::Backend::null) return;
+  m.warm_for_fork = true;  // at the first frame: a scene to draw
 }
 
 std::vector<std::string> Media::finish(const ScenarioDef& sc, const RunResult& r) {

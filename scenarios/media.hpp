@@ -73,6 +73,12 @@ class Media {
   // name in their HUD, as a run of it from t = 0 would have drawn them. Video and snapshots, which
   // are written while the run goes, cannot be rebased: std::logic_error.
   void rebase(const std::string& out_dir, const std::string& scenario_name);
+  // for a process that runs go on from by fork() (scenarios/fork.hpp), before the run: does once
+  // what each failed child's evidence would do first (looks for ffmpeg, loads the OpenGL library,
+  // and at the first frame makes the evidence renderer and draws with it), so that the children
+  // inherit it instead of doing it each. Leaves no thread behind (it sets LP_NUM_THREADS=0 unless
+  // set; a renderer that made threads anyway is not kept). The evidence's bytes do not change.
+  void prepare_fork();
   // writes what was asked for; returns paths of what it wrote (relative to out_dir), for the report
   std::vector<std::string> finish(const ScenarioDef& sc, const RunResult& r);
   // what could not be made and why (ffmpeg missing, no OpenGL, a file not written), for stderr

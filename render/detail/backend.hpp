@@ -24,6 +24,8 @@ int scene_region_width(const RenderOptions& opts);
 // an OSMesa backend, or nullptr with the reason in *why (no OpenGL built in, libOSMesa not
 // loadable, context failure, ...)
 std::unique_ptr<Renderer::Impl> make_osmesa(const RenderOptions& opts, std::string* why);
+// loads libOSMesa (render/gl_api.cpp); false without OpenGL built in
+bool preload_osmesa();
 }  // namespace detail
 
 }  // namespace cargotwin::render

@@ -432,3 +432,14 @@ TEST_CASE("render speed", "[.bench]") {
                     hud ? "on" : "off", n / dt, 1000 * cpu / n, r->info().c_str());
       }
 }
+
+TEST_CASE("preload loads the OpenGL library exactly when a renderer could start", "[render]") {
+  CHECK(Renderer::preload(Backend::null));
+  RenderOptions o;
+  o.width = 64;
+  o.height = 48;
+  const bool can = Renderer::create(o)->available();
+  if (!can) cargotwin::testing::tool_missing("OSMesa renderer not available");
+  CHECK(Renderer::preload() == can);
+  CHECK(Renderer::preload(Backend::osmesa) == can);
+}

@@ -147,6 +147,39 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
   CHECK_THAT(bad.error(), Catch::Contains("must be positive"));
   CHECK_FALSE(bad.open(path, 10, 10, {.fps = 0}));
   CHECK_THAT(bad.error(), Catch::Contains("fps"));
+  CHECK_FALSE(bad.open(path, 10, 10, {.threads = -1}));
+  CHECK_THAT(bad.error(), Catch::Contains("threads = -1 must be >= 0"));
+}
+
+TEST_CASE("a video with a fixed number of x264 threads is the same file each time", "[video]") {
+  if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
+  // moving blocks: frames that differ in places, as a run's do (write() converts only what changed)
+  auto make = [](const std::string& path) {
+    VideoWriter v;
+    REQUIRE(v.open(path, 96, 64, {.fps = 5, .threads = 1}));
+    for (int f = 0; f < 12; ++f) {
+      Image img(96, 64);
+      for (int y = 0; y < 64; ++y)
+        for (int x = 0; x < 96; ++x) {
+          std::uint8_t* p = &img.rgb[(static_cast<size_t>(y) * 96 + x) * 3];
+          const bool block = x >= 4 * f && x < 4 * f + 20 && y >= 10 && y < 40;
+          p[0] = block ? 230 : static_cast<std::uint8_t>(x * 2);
+          p[1] = block ? 40 : static_cast<std::uint8_t>(y * 3);
+          p[2] = 90;
+        }
+      REQUIRE(v.write(img));
+    }
+    REQUIRE(v.close());
+  };
+  const std::string a = tmp_dir() + "/threads1-a.mp4", b = tmp_dir() + "/threads1-b.mp4";
+  make(a);
+  make(b);
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  CHECK(!bytes(a).empty());
+  CHECK(bytes(a) == bytes(b));
 }
 
 TEST_CASE("frames go to ffmpeg in yuv420p as ffmpeg itself would convert them", "[video]") {

@@ -2,6 +2,7 @@
 // outputs a run of its variant file from t = 0 gives (events.jsonl and trace.csv byte for byte, the
 // same state_hash, the report equal but for wall times); variants that cannot fork say why.
 #include <catch2/catch.hpp>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -119,7 +120,7 @@ TEST_CASE("a forked sweep whose failed variants end quiet_after_failure: each eq
   const auto ref = dir / "ref";
   const int brc = sh_quiet(bin + " batch " + (out / "variants").string() + " -j2 --out " + ref.string());
   REQUIRE((brc == 0 || brc == 1));
-  int quiet = 0, passed = 0;
+  int quiet = 0, passed = 0, with_evidence = 0;
   for (const auto& v : s["variants"]) {
     const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
     INFO(name << " " << v.dump());
@@ -132,6 +133,18 @@ TEST_CASE("a forked sweep whose failed variants end quiet_after_failure: each eq
     CHECK(ra["state_hash"] == rb["state_hash"]);
     CHECK(ra["end_reason"] == rb["end_reason"]);
     CHECK(ra == rb);
+    // the failure evidence too, byte for byte: a forked child draws it with the renderer the base
+    // made before forking (Media::prepare_fork), a run from t = 0 with a renderer of its own
+    const bool ea = fs::exists(a / "evidence" / "index.txt"), eb = fs::exists(b / "evidence" / "index.txt");
+    CHECK(ea == eb);
+    if (ea && eb) {
+      ++with_evidence;
+      CHECK(slurp(a / "evidence" / "index.txt") == slurp(b / "evidence" / "index.txt"));
+      for (const auto& f : fs::directory_iterator(b / "evidence")) {
+        INFO(f.path().filename());
+        CHECK(slurp(f.path()) == slurp(a / "evidence" / f.path().filename()));
+      }
+    }
     if (rb["end_reason"] == "quiet_after_failure") {
       ++quiet;
       CHECK_FALSE(rb["passed"].get<bool>());
@@ -141,6 +154,8 @@ TEST_CASE("a forked sweep whose failed variants end quiet_after_failure: each eq
   }
   CHECK(quiet > 0);   // some waited too long and failed
   CHECK(passed > 0);  // some waited the crate out
+  // without OSMesa or ffmpeg there is less evidence, the same both ways; CI has both
+  if (std::getenv("CI")) CHECK(with_evidence == runs - passed);
 }
 
 TEST_CASE("a sweep whose variants differ from t = 0 runs them from scratch and says why", "[fork][sweep][cli]") {
