@@ -4,8 +4,9 @@
 # (from the request at 0.5 s to the robot's return HOME) and fault duration (3.5-20 s).
 # The silent base has seed 501, so its variants (seeds 501-1000) draw other values than the
 # out-of-range ones (seeds 1-500).
-# Usage: scenarios/sweeps/stop-anywhere.sh [CARGOTWIN] [OUT_DIR] [RUNS_PER_KIND] [-jN]
-# The base scenarios are in this folder, outside scenarios/catalog (the catalog's CTest glob).
+# Usage: scenarios/catalog/sweeps/stop-anywhere.sh [CARGOTWIN] [OUT_DIR] [RUNS_PER_KIND] [-jN]
+# The two base scenarios are in this folder, so they are catalog scenarios too: each runs once as it
+# is (a CTest test, its state hash pinned in tests/golden/catalog-hashes.txt); this script varies them.
 set -e
 here=$(dirname "$0")
 bin=${1:-build/cargotwin}
