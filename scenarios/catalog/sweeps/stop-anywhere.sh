@@ -14,8 +14,8 @@ out=${2:-build/sweep-stop-anywhere}
 runs=${3:-500}
 jobs=${4:--j2}
 # HOME_S: the simulated time at which the robot is back HOME without a fault, at 500 kg (the
-# slowest payload: about 41.2 s since session 7's gripper stroke, 40.8 s before it; measured with
-# `cargotwin run` on a 500 kg carry without a fault)
+# slowest payload: movedProduct at 41.33 s, measured with `cargotwin run` on this folder's
+# out-of-range base at 500 kg with the fault moved after the day)
 HOME_S=${HOME_S:-41.5}
 status=0
 for kind in out-of-range silent; do
