@@ -4,8 +4,9 @@
 # (from the request at 0.5 s to the robot's return HOME) and fault duration (3.5-20 s).
 # The silent base has seed 501, so its variants (seeds 501-1000) draw other values than the
 # out-of-range ones (seeds 1-500).
-# Usage: scenarios/sweeps/stop-anywhere.sh [CARGOTWIN] [OUT_DIR] [RUNS_PER_KIND] [-jN]
-# The base scenarios are in this folder, outside scenarios/catalog (the catalog's CTest glob).
+# Usage: scenarios/catalog/sweeps/stop-anywhere.sh [CARGOTWIN] [OUT_DIR] [RUNS_PER_KIND] [-jN]
+# The two base scenarios are in this folder, so they are catalog scenarios too: each runs once as it
+# is (a CTest test, its state hash pinned in tests/golden/catalog-hashes.txt); this script varies them.
 set -e
 here=$(dirname "$0")
 bin=${1:-build/cargotwin}
@@ -13,8 +14,8 @@ out=${2:-build/sweep-stop-anywhere}
 runs=${3:-500}
 jobs=${4:--j2}
 # HOME_S: the simulated time at which the robot is back HOME without a fault, at 500 kg (the
-# slowest payload: about 41.2 s since session 7's gripper stroke, 40.8 s before it; measured with
-# `cargotwin run` on a 500 kg carry without a fault)
+# slowest payload: movedProduct at 41.33 s, measured with `cargotwin run` on this folder's
+# out-of-range base at 500 kg with the fault moved after the day)
 HOME_S=${HOME_S:-41.5}
 status=0
 for kind in out-of-range silent; do
