@@ -192,7 +192,8 @@ void HoldWorld::gripper_step(const sim::Commands& cmd) {
     const double yaw_r = world_->pose(robot_->chassis()).yaw;
     clamp_ = world_->add_servo_clamp(robot_->chassis(), containers_[static_cast<std::size_t>(found)].body,
                                      {0, 0, deck_top_m() + container_height_m() / 2}, 0, {0, 0, 0}, yaw_c - yaw_r);
-    // pull along the robot's axis; sideways the clamp holds the container where it was found
+    // pull along the robot's axis; sideways the clamp holds the container where it was found, and
+    // its heading; its tilt is its own (hold_world.hpp: a locked pitch levered the braked tyres' load)
     world_->set_servo(*clamp_, 0, 0.0, p.gripper_speed_m_s, p.gripper_max_force_n);
     world_->lock_axis(*clamp_, 1, world_->servo_position(*clamp_, 1));
     world_->allow_sleep(containers_[static_cast<std::size_t>(found)].body, false);  // awake while handled

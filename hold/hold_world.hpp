@@ -10,17 +10,31 @@
 // Each is as small as the deck's travel allows: a loaded deck dips at its front edge (the casters are
 // springs, up to their 3 mm bump stops) while a heavy container leaves it for a slot, hence 6 mm there;
 // the empty robot's deck, which receives a container from the IOPort, is at its ride height to a tenth
-// of a millimetre, and a smaller step is a smaller drop: with 6 mm the container, held level by the
-// clamp, was cantilevered off the bed's edge and fell 6 mm onto the deck as its rear left the bed
-// (9.5 cm/s at the braked chassis for 500 kg, 9.3 for 300 kg); with 1.5 mm, 2.2 and 2.3 cm/s (measured
-// on 240 Hz traces of carries without a fault): the cantilever pitches the loaded robot, which brings
-// the deck up to the container before its rear leaves the bed, and what remains falls 1.5 mm.
+// of a millimetre, and a smaller step is a smaller drop: with 6 mm the container, then held level by
+// the clamp, was cantilevered off the bed's edge and fell 6 mm onto the deck as its rear left the bed
+// (9.5 cm/s at the braked chassis for 500 kg, 9.3 for 300 kg); with 1.5 mm, 2.2 and 2.3 cm/s. Since
+// the clamp leaves pitch and roll free (below), the container tips the 1.5 mm onto the deck as its
+// centre passes the bed's edge (8 mrad at 500 kg) and its rear slides off the edge: the chassis' peak
+// speed during a take without a fault is 2.9, 3.2 and 1.6 cm/s at 500, 300 and 100 kg (with the
+// rotations locked, 2.9, 2.4, 2.4), during a release into a bay 6.8, 2.4 and 0.9 cm/s (locked: 9.7,
+// 6.8, 4.0; every physics step of the stroke, scenario faults/sonar-during-take-heavy without its fault).
 // The sonar looks down on the IOPort bed from 0.75*DFREE above it, so an empty port reads 0.75*DFREE
 // (between DFREE/2 and DFREE) and a container (0.5*DFREE tall) reads 0.25*DFREE (below DFREE/2).
 //
 // The gripper: a servo clamp (a joint with force-limited motors) between the chassis and the
 // container that slides the container along the rollers from the cell in front onto the deck, and
 // back out into a bay. The container is a real body; on the deck its weight rests on the chassis.
+// The clamp pulls along the stroke (a servo of gripper_max_force_n), holds the container sideways and
+// keeps its heading (yaw); it leaves pitch and roll free, as a gripper that slides a load along
+// rollers does: the container's tilt is set by what it rests on, and its weight reaches the chassis
+// only through the deck. With pitch locked rigidly, a heavy container stopped by a hold across the
+// IOPort bed's edge (its centre 5 cm short of the edge, so it would tip onto the deck) stayed on the
+// edge with 4.7 of its 4.86 kN and levered the chassis through the lock with 200 N*m: nose up 5.8 mrad
+// on its caster springs, the front caster off the floor, 1.3 kN on the back one, 225 N left on the
+// braked tyres (grip 180 N). When the stroke went on, its pull (125-180 N: the bed's rolling
+// resistance and the container's acceleration) dragged the robot on its tyres and ball caster, 5.7 cm
+// and 23 degrees into the IOPort (issue #17, sweep of faults/sonar-during-take-heavy, variant 29). Free,
+// it tips onto the deck: 3.7 kN on the bed's edge, 1.1 kN on the deck, 1.96 kN on the tyres.
 #include <memory>
 #include <optional>
 #include <random>

@@ -92,7 +92,10 @@ struct RobotParams {
   double gripper_accel_m_s2 = 1.0;
   double gripper_thrust_n = 225;
   // holds 500 kg through the hardest stop (1.5 a_dec = 0.675 m/s^2 needs 340 N; at 250 N a heavy
-  // container slid in the clamp and jolted the braked robot), a third of the braked wheels' grip
+  // container slid in the clamp and jolted the braked robot), a third of the braked wheels' grip.
+  // That grip is only there because the clamp leaves the container's pitch and roll free
+  // (hold/hold_world.hpp): a rigid pitch lock let a container resting across a bed's edge lever the
+  // chassis onto a caster and take the tyres' load, and so their grip, down to 180 N
   double gripper_max_force_n = 450;
 };
 

@@ -244,8 +244,10 @@ JointId World::add_servo_clamp(BodyId a, BodyId b, const Vec3& fa, double yaw_a,
   auto c = std::make_unique<btGeneric6DofSpring2Constraint>(*impl_->get(a).body, *impl_->get(b).body, ta, tb);
   c->setLinearLowerLimit(btVector3(-2, -2, 1));  // z: lower > upper = free (the deck carries the weight)
   c->setLinearUpperLimit(btVector3(2, 2, -1));
-  c->setAngularLowerLimit(btVector3(0, 0, 0));
-  c->setAngularUpperLimit(btVector3(0, 0, 0));
+  // roll and pitch free (lower > upper), yaw locked: locked rigidly, they made a and b one body in
+  // pitch, and a container resting on a bed's edge levered the chassis' load off its tyres
+  c->setAngularLowerLimit(btVector3(1, 1, 0));
+  c->setAngularUpperLimit(btVector3(-1, -1, 0));
   return impl_->add_joint(std::move(c), a, b, true);  // the clamped body still rests on a through contact
 }
 

@@ -103,7 +103,8 @@ class World {
   // a hinge between two bodies; pivot and axis in each body's local frame
   JointId add_hinge(BodyId a, BodyId b, const Vec3& pivot_a, const Vec3& pivot_b, const Vec3& axis_a, const Vec3& axis_b);
   // a 6-dof joint between a and b (frames given by local offsets and yaws about z), whose linear
-  // x and y axes are servo motors (target, speed, max force) and z is free; rotations are locked.
+  // x and y axes are servo motors (target, speed, max force) and z is free; yaw is locked, roll and
+  // pitch are free (b's own contacts set its tilt: a clamp that slides a load, not one that lifts it).
   JointId add_servo_clamp(BodyId a, BodyId b, const Vec3& frame_a, double yaw_a, const Vec3& frame_b, double yaw_b);
   void set_servo(JointId j, int axis, double target, double speed, double max_force);
   void lock_axis(JointId j, int axis, double value);  // a linear axis held at value (no motor)
