@@ -132,10 +132,11 @@ inline std::string mjcf(const hold::HoldWorld& hw, const std::vector<ContainerSp
       << "    </body>\n";
   }
   // the clamp: Bullet's is a 6-dof joint between the chassis' frame at the container's centre height
-  // above the deck and the container's centre: x a servo, y locked, z free, rotations locked. Here a
-  // weld from the chassis to the clamped container whose target (the container's centre in the
-  // chassis' frame) MjPeer moves: x along the stroke, y where it was clamped, z where the container
-  // is (free). (A massless jaw on slides welded to the container was tried: MuJoCo scales a soft
+  // above the deck and the container's centre: x a servo, y locked, z free, yaw locked, roll and
+  // pitch free (hold/hold_world.hpp). Here a weld from the chassis to the clamped container whose
+  // target (the container's centre in the chassis' frame) MjPeer moves: x along the stroke, y where it
+  // was clamped, z where the container is (free); a weld also locks roll and pitch, which Bullet's
+  // clamp leaves free (a container flat on the deck, as in every leg, tilts with the deck either way). (A massless jaw on slides welded to the container was tried: MuJoCo scales a soft
   // constraint's force by the inertia it acts on, and the jaw's locks could not hold a container.)
   x << "  </worldbody>\n  <equality>\n";
   for (std::size_t k = 0; k < ks.size(); ++k)

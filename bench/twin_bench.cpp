@@ -647,7 +647,8 @@ int main(int argc, char** argv) {
          << "wheel and gripper commands through the same drive law (`robot::DriveLaw`); the MuJoCo model (`bench/mujoco_peer.hpp`) is "
          << "written from the same robot parameters and hold fixtures as the Bullet world: chassis, hinged wheels with the rotor's "
          << "inertia, the sprung casters' spring-damper and rolling resistance (as `Robot` computes them), their bump-stop housings, the "
-         << "containers as free bodies and the clamp (x stroke servo, y locked, z free, rotations locked).\n\n"
+         << "containers as free bodies and the clamp (x stroke servo, y locked, z free; a weld, so its roll and pitch are locked, "
+         << "which Bullet's clamp leaves free).\n\n"
          << "The no-slip columns compare each engine with the closed forms of docs/FIDELITY.md: the pose dead-reckoned from that engine's "
          << "own wheel angles (v = r(wl + wr)/2, yaw rate r(wl - wr)/2b) against where its chassis really ended.\n\n";
     std::snprintf(buf, sizeof buf, "MuJoCo %s, contacts: %s (solref %.4g s, solimp %.3g..%.3g, noslip iterations %d); %d bodies, %d geoms; time step %.6f s.\n\n",
