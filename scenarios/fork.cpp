@@ -98,7 +98,7 @@ struct Var {
 };
 
 // the forked child: the rest of the run as the variant's, its outputs as `cargotwin run` writes them
-[[noreturn]] void child(Run& run, Media& media, const Var& v, const sigset_t& mask) {
+[[noreturn]] void child(Run& run, Media& media, const OutputsPast& past, const Var& v, const sigset_t& mask) {
   pthread_sigmask(SIG_SETMASK, &mask, nullptr);
   int rc = 3;
   std::error_code ec;
@@ -121,7 +121,7 @@ struct Var {
     while (run.step()) {
     }
     RunResult r = run.finish();
-    write_outputs(v.sc, r, v.def.dir);
+    write_outputs(v.sc, r, v.def.dir, &past);
     const auto pictures = media.finish(v.sc, r);
     if (!pictures.empty()) {
       r.media = pictures;
@@ -277,6 +277,7 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
   media.hook(ro);
   std::optional<Run> base;
   if (any_fork) base.emplace(base_sc, ro);
+  OutputsPast past;
   const int per_tick = std::max(1, static_cast<int>(std::lround(base_sc.config.physics_hz / base_sc.config.controller_hz)));
   const auto base_t0 = clock_type::now();
   bool base_alive = base.has_value();
@@ -324,9 +325,11 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
                           ", and fork() would copy only one";
             continue;
           }
+          // the shared past's text, made here once instead of in every child
+          past.extend(base->bus().log(), base->record().trace);
           std::fflush(nullptr);  // else both would write what is buffered
           const pid_t pid = fork();
-          if (pid == 0) child(*base, media, v, old_mask);
+          if (pid == 0) child(*base, media, past, v, old_mask);
           if (pid < 0) {
             v.forkable = false;
             v.o.why_not = std::string("fork() failed: ") + std::strerror(errno);
@@ -344,7 +347,7 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
         base_end_t = base->time();
         RunResult r = base->finish();
         res.base_wall_s = std::chrono::duration<double>(clock_type::now() - base_t0).count();
-        write_outputs(base_sc, r, base_dir);
+        write_outputs(base_sc, r, base_dir, &past);
         base_alive = false;
       } else {
         // to the next tick (the forks happen at tick boundaries only)

@@ -88,10 +88,59 @@ std::string event_line(const sim::Message& m) {
   return j.dump(-1, ' ', false, ordered_json::error_handler_t::replace) + "\n";
 }
 
-std::string events_jsonl(const RunRecord& rec) {
+namespace {
+
+constexpr const char* k_trace_header = "t,x_m,y_m,yaw_deg,v_mps,omega_dps,wheel_left_rad_s,wheel_right_rad_s,carrying,sonar_cm,led\n";
+
+void append_trace_row(std::string& out, const TraceSample& s) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%.4f,%.5f,%.5f,%.3f,%.5f,%.3f,%.4f,%.4f,%d,%.2f,%d\n", s.t, s.x_m, s.y_m, s.yaw_deg, s.v_mps,
+                s.omega_dps, s.wheel_left_rad_s, s.wheel_right_rad_s, s.carrying ? 1 : 0, s.sonar_cm, s.led ? 1 : 0);
+  out += buf;
+}
+
+// whether rec's log starts with the past's entries: a fork's child shares them by construction;
+// the last one's line is compared, against a past handed to another run by mistake
+bool log_starts_with(const RunRecord& rec, const OutputsPast& p) {
+  if (p.log_n == 0 || p.log_n > rec.log.size() || !rec.outer_log.empty()) return false;
+  const std::string last = event_line(rec.log[p.log_n - 1]);
+  return p.events.size() >= last.size() && p.events.compare(p.events.size() - last.size(), last.size(), last) == 0;
+}
+
+bool trace_starts_with(const RunRecord& rec, const OutputsPast& p) {
+  if (p.trace_n == 0 || p.trace_n > rec.trace.size()) return false;
+  std::string last;
+  append_trace_row(last, rec.trace[p.trace_n - 1]);
+  return p.trace.size() >= last.size() && p.trace.compare(p.trace.size() - last.size(), last.size(), last) == 0;
+}
+
+}  // namespace
+
+void OutputsPast::extend(const std::vector<sim::Message>& log, const std::vector<TraceSample>& samples) {
+  if (log.size() < log_n || samples.size() < trace_n) return;  // not this run's growing log
+  for (std::size_t i = log_n; i < log.size(); ++i) {
+    sim::Message m = log[i];
+    m.t = tr6(m.t);  // as the record will hold it (Run::finish)
+    events += event_line(m);
+  }
+  log_n = log.size();
+  for (std::size_t i = trace_n; i < samples.size(); ++i) append_trace_row(trace, samples[i]);
+  trace_n = samples.size();
+}
+
+std::string events_jsonl(const RunRecord& rec, const OutputsPast* past) {
   std::string out;
+  std::size_t first = 0;
+  if (past && log_starts_with(rec, *past)) {
+    out.reserve(past->events.size() + (rec.log.size() - past->log_n) * 256);
+    out = past->events;
+    first = past->log_n;
+  } else {
+    out.reserve(rec.log.size() * 256);  // a line is ~220 bytes: no regrowing
+  }
   std::size_t k = 0;  // the outer log's entries go before the first bus message after them
-  for (const auto& m : rec.log) {
+  for (std::size_t i = first; i < rec.log.size(); ++i) {
+    const auto& m = rec.log[i];
     for (; k < rec.outer_log.size() && rec.outer_log[k].first < m.t; ++k) out += rec.outer_log[k].second + '\n';
     out += event_line(m);
   }
@@ -99,14 +148,15 @@ std::string events_jsonl(const RunRecord& rec) {
   return out;
 }
 
-std::string trace_csv(const ScenarioDef&, const RunRecord& rec) {
-  std::string out = "t,x_m,y_m,yaw_deg,v_mps,omega_dps,wheel_left_rad_s,wheel_right_rad_s,carrying,sonar_cm,led\n";
-  char buf[256];
-  for (const auto& s : rec.trace) {
-    std::snprintf(buf, sizeof buf, "%.4f,%.5f,%.5f,%.3f,%.5f,%.3f,%.4f,%.4f,%d,%.2f,%d\n", s.t, s.x_m, s.y_m, s.yaw_deg, s.v_mps,
-                  s.omega_dps, s.wheel_left_rad_s, s.wheel_right_rad_s, s.carrying ? 1 : 0, s.sonar_cm, s.led ? 1 : 0);
-    out += buf;
+std::string trace_csv(const ScenarioDef&, const RunRecord& rec, const OutputsPast* past) {
+  std::string out = k_trace_header;
+  std::size_t first = 0;
+  if (past && trace_starts_with(rec, *past)) {
+    out += past->trace;
+    first = past->trace_n;
   }
+  out.reserve(out.size() + (rec.trace.size() - first) * 80);
+  for (std::size_t i = first; i < rec.trace.size(); ++i) append_trace_row(out, rec.trace[i]);
   return out;
 }
 
@@ -228,10 +278,10 @@ void write_file_atomic(const std::string& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
-void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir) {
+void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir, const OutputsPast* past) {
   fs::create_directories(dir);
-  write_file_atomic((fs::path(dir) / "events.jsonl").string(), events_jsonl(r.record));
-  write_file_atomic((fs::path(dir) / "trace.csv").string(), trace_csv(sc, r.record));
+  write_file_atomic((fs::path(dir) / "events.jsonl").string(), events_jsonl(r.record, past));
+  write_file_atomic((fs::path(dir) / "trace.csv").string(), trace_csv(sc, r.record, past));
   write_file_atomic((fs::path(dir) / "junit.xml").string(), junit_xml(sc, r));
   write_file_atomic((fs::path(dir) / "report.json").string(), report_json(sc, r));
 }

@@ -152,15 +152,26 @@ RunResult run_scenario(const ScenarioDef& sc, const RunOptions& opt = {});
 // the hold world a run of this scenario builds (layout, floor, sonar, physics rate, seed)
 hold::HoldWorldConfig world_config(const ScenarioDef& sc, std::uint64_t seed);
 
+// The text of events.jsonl and trace.csv for the first log entries and trace samples of a run,
+// made once for the runs that go on from it (the children of a forked sweep, whose past is their
+// base's): extend() it as the base's log and trace grow, and each child writes only the rest. A
+// record whose first entries are not those (its last line compared) is written whole.
+// extend() takes the bus log as it grows (times rounded here as the record rounds them).
+struct OutputsPast {
+  std::size_t log_n = 0, trace_n = 0;
+  std::string events, trace;
+  void extend(const std::vector<sim::Message>& log, const std::vector<TraceSample>& samples);
+};
+
 // the report object (report.json's content) and the other outputs, as text
 std::string report_json(const ScenarioDef& sc, const RunResult& r);
-std::string events_jsonl(const RunRecord& rec);
+std::string events_jsonl(const RunRecord& rec, const OutputsPast* past = nullptr);
 // one bus message as a line of events.jsonl (with its '\n'); serve's log file writes the same
 std::string event_line(const sim::Message& m);
-std::string trace_csv(const ScenarioDef& sc, const RunRecord& rec);
+std::string trace_csv(const ScenarioDef& sc, const RunRecord& rec, const OutputsPast* past = nullptr);
 std::string junit_xml(const ScenarioDef& sc, const RunResult& r);
 // writes them all into dir (created if needed); the report last, every file via a temporary name
-void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir);
+void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir, const OutputsPast* past = nullptr);
 // write a file atomically: dir/name.tmp then rename
 void write_file_atomic(const std::string& path, const std::string& text);
 std::string xml_escape(const std::string& s);

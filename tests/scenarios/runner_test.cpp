@@ -50,6 +50,37 @@ TEST_CASE("same scenario and seed give byte-identical events and the same state 
   other.seed = sc.seed + 1;
   const auto c = run_scenario(sc, other);
   CHECK(c.state_hash != a.state_hash);  // the seed reaches the sensor noise, hence the motion
+
+  // the text of a shared past (a forked sweep's base, scenarios/fork.cpp) gives the same files;
+  // another run's past is not taken for this one's
+  const auto half = [](const RunRecord& r, std::size_t n, std::size_t m) {
+    OutputsPast p;
+    p.extend({r.log.begin(), r.log.begin() + static_cast<std::ptrdiff_t>(n)}, {r.trace.begin(), r.trace.begin() + static_cast<std::ptrdiff_t>(m)});
+    return p;
+  };
+  REQUIRE(a.record.log.size() > 10);
+  REQUIRE(a.record.trace.size() > 10);
+  OutputsPast p = half(a.record, a.record.log.size() / 3, a.record.trace.size() / 3);
+  p.extend({a.record.log.begin(), a.record.log.begin() + static_cast<std::ptrdiff_t>(a.record.log.size() / 2)},
+           {a.record.trace.begin(), a.record.trace.begin() + static_cast<std::ptrdiff_t>(a.record.trace.size() / 2)});  // grown
+  CHECK(p.log_n == a.record.log.size() / 2);
+  CHECK(events_jsonl(a.record, &p) == events_jsonl(a.record));
+  CHECK(trace_csv(sc, a.record, &p) == trace_csv(sc, a.record));
+  // the other seed's run: a cut where the two logs' lines (and trace rows) differ
+  std::size_t n = a.record.log.size() / 2, m = a.record.trace.size() / 2;
+  while (n < a.record.log.size() && n < c.record.log.size() && event_line(a.record.log[n - 1]) == event_line(c.record.log[n - 1])) ++n;
+  while (m < a.record.trace.size() && m < c.record.trace.size() && a.record.trace[m - 1].x_m == c.record.trace[m - 1].x_m) ++m;
+  REQUIRE(n < a.record.log.size());
+  REQUIRE(m < a.record.trace.size());
+  const OutputsPast other_past = half(c.record, n, m);
+  CHECK(events_jsonl(a.record, &other_past) == events_jsonl(a.record));
+  CHECK(trace_csv(sc, a.record, &other_past) == trace_csv(sc, a.record));
+  const OutputsPast too_long = half(a.record, a.record.log.size(), a.record.trace.size());
+  RunRecord shorter = a.record;
+  shorter.log.pop_back();
+  shorter.trace.pop_back();
+  CHECK(events_jsonl(shorter, &too_long) == events_jsonl(shorter));
+  CHECK(trace_csv(sc, shorter, &too_long) == trace_csv(sc, shorter));
 }
 
 TEST_CASE("the command: a passing run exits 0 and writes every output", "[runner][cli][physics]") {
