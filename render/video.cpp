@@ -95,9 +95,6 @@ bool write_all(int fd, const std::uint8_t* data, size_t n) {
   return ok;
 }
 
-}  // namespace
-
-namespace {
 std::uint8_t luma(int r, int g, int b) { return static_cast<std::uint8_t>(((66 * r + 129 * g + 25 * b + 128) >> 8) + 16); }
 // the 2x2 block x of the row pair r0, r1 (RGB8): its four Y into y0, y1 and its Cb, Cr into u[x], v[x]
 // (BT.601 limited range, the chroma of the block's mean), one conversion for the whole frame and the

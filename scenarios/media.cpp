@@ -14,6 +14,7 @@
 #include <mutex>
 #include <optional>
 #include <set>
+#include <string_view>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
@@ -439,9 +440,9 @@ struct Media::Impl {
     return slot.get();
   }
 
-  render::Renderer* evidence_renderer() {
-    return o.evidence_samples == o.still_samples ? renderer(still_r, o.still_samples) : renderer(evidence_r, o.evidence_samples);
-  }
+  // evidence drawn like the stills shares their renderer
+  std::unique_ptr<render::Renderer>& evidence_slot() { return o.evidence_samples == o.still_samples ? still_r : evidence_r; }
+  render::Renderer* evidence_renderer() { return renderer(evidence_slot(), o.evidence_samples); }
 
   // prepare_fork's renderer: made, and one frame drawn (shaders compiled, label textures made),
   // in the process children are forked off, so that a failed child draws its evidence with it as
@@ -459,11 +460,10 @@ struct Media::Impl {
     if (set_cache) setenv("MESA_SHADER_CACHE_DISABLE", "true", 0);
     const auto is = [](const char* var, std::string_view v) { return std::string_view(std::getenv(var)) == v; };
     if (is("LP_NUM_THREADS", "0") && is("MESA_SHADER_CACHE_DISABLE", "true")) {
-      auto& slot = o.evidence_samples == o.still_samples ? still_r : evidence_r;
       if (render::Renderer* r = evidence_renderer()) {
         render::Image scratch;
         r->render(s, scratch);
-        if (threads_in_process() != 1) slot.reset();
+        if (threads_in_process() != 1) evidence_slot().reset();
       }
     }
     if (set_lp) unsetenv("LP_NUM_THREADS");

@@ -99,19 +99,17 @@ void append_trace_row(std::string& out, const TraceSample& s) {
   out += buf;
 }
 
-// whether rec's log starts with the past's entries: a fork's child shares them by construction;
-// the last one's line is compared, against a past handed to another run by mistake
+// whether rec's log and trace start with the past's entries: a fork's child shares them by
+// construction; the last one's text is compared, against a past handed to another run by mistake
 bool log_starts_with(const RunRecord& rec, const OutputsPast& p) {
-  if (p.log_n == 0 || p.log_n > rec.log.size() || !rec.outer_log.empty()) return false;
-  const std::string last = event_line(rec.log[p.log_n - 1]);
-  return p.events.size() >= last.size() && p.events.compare(p.events.size() - last.size(), last.size(), last) == 0;
+  return p.log_n > 0 && p.log_n <= rec.log.size() && rec.outer_log.empty() && p.events.ends_with(event_line(rec.log[p.log_n - 1]));
 }
 
 bool trace_starts_with(const RunRecord& rec, const OutputsPast& p) {
   if (p.trace_n == 0 || p.trace_n > rec.trace.size()) return false;
   std::string last;
   append_trace_row(last, rec.trace[p.trace_n - 1]);
-  return p.trace.size() >= last.size() && p.trace.compare(p.trace.size() - last.size(), last.size(), last) == 0;
+  return p.trace.ends_with(last);
 }
 
 }  // namespace

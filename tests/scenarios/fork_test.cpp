@@ -41,24 +41,47 @@ json report_without_wall(const fs::path& p) {
   return r;
 }
 
+// a forked sweep of `text` (its variants in out/), and the same variant files run from scratch by a
+// batch (in ref/): what each test compares
+struct SweepAndBatch {
+  json sweep;
+  fs::path out, ref;
+};
+SweepAndBatch sweep_and_batch(const std::string& name, const char* text, int runs, const std::string& vary) {
+  const auto dir = scratch(name);
+  std::ofstream(dir / "s.json") << text;
+  SweepAndBatch r{json(), dir / "out", dir / "ref"};
+  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs " + std::to_string(runs) + " --same-seed --fork -j2 " +
+                          vary + " --out " + r.out.string());
+  REQUIRE((rc == 0 || rc == 1));
+  r.sweep = json::parse(slurp(r.out / "sweep.json"));
+  REQUIRE(r.sweep["variants"].size() == static_cast<std::size_t>(runs));
+  const int brc = sh_quiet(bin + " batch " + (r.out / "variants").string() + " -j2 --out " + r.ref.string());
+  REQUIRE((brc == 0 || brc == 1));
+  return r;
+}
+
+// a forked variant's outputs (a) against its run from scratch (b): events, trace, and the report but
+// for wall times; returns b's report
+json check_same_outputs(const fs::path& a, const fs::path& b) {
+  REQUIRE(fs::exists(a / "report.json"));
+  REQUIRE(fs::exists(b / "report.json"));
+  CHECK(slurp(a / "events.jsonl") == slurp(b / "events.jsonl"));
+  CHECK(slurp(a / "trace.csv") == slurp(b / "trace.csv"));
+  const json ra = report_without_wall(a / "report.json"), rb = report_without_wall(b / "report.json");
+  CHECK(ra["state_hash"] == rb["state_hash"]);
+  CHECK(ra["end_reason"] == rb["end_reason"]);
+  CHECK(ra == rb);
+  return rb;
+}
+
 }  // namespace
 
 TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant file from t = 0", "[fork][sweep][cli]") {
-  const auto dir = scratch("fork-sweep");
-  std::ofstream(dir / "s.json") << scenario_text;
-  const auto out = dir / "out";
   const int runs = 10;
-  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs " + std::to_string(runs) +
-                          " --same-seed --fork -j2 --vary /timeline/2/at=45:80 --vary /timeline/3/delay=0.5:20 --out " + out.string());
-  REQUIRE((rc == 0 || rc == 1));
-  const json s = json::parse(slurp(out / "sweep.json"));
-  REQUIRE(s["variants"].size() == static_cast<std::size_t>(runs));
+  const auto [s, out, ref] = sweep_and_batch("fork-sweep", scenario_text, runs, "--vary /timeline/2/at=45:80 --vary /timeline/3/delay=0.5:20");
   CHECK(s["fork"]["mode"] == "fork");
   CHECK(s["fork"]["forked"] == runs);
-  // the same variant files, run from scratch by a batch
-  const auto ref = dir / "ref";
-  const int brc = sh_quiet(bin + " batch " + (out / "variants").string() + " -j2 --out " + ref.string());
-  REQUIRE((brc == 0 || brc == 1));
   int later = 0, by_message = 0;
   for (const auto& v : s["variants"]) {
     const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
@@ -70,15 +93,10 @@ TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant fi
     if (v["fork"]["t"].get<double>() > 40.0) ++later;
     if (v["fork"]["t"].get<double>() + 1e-9 < v["values"]["/timeline/2/at"].get<double>()) ++by_message;
     const auto a = out / name, b = ref / name;
-    REQUIRE(fs::exists(a / "report.json"));
-    REQUIRE(fs::exists(b / "report.json"));
-    CHECK(slurp(a / "events.jsonl") == slurp(b / "events.jsonl"));
-    CHECK(slurp(a / "trace.csv") == slurp(b / "trace.csv"));
-    const json ra = report_without_wall(a / "report.json"), rb = report_without_wall(b / "report.json");
-    CHECK(ra["state_hash"] == rb["state_hash"]);
+    const json rb = check_same_outputs(a, b);
+    const json ra = report_without_wall(a / "report.json");
     CHECK(ra["scenario"] == name);
     CHECK(ra["manifest"]["scenario_sha256"] == rb["manifest"]["scenario_sha256"]);
-    CHECK(ra == rb);
     CHECK(v["passed"] == rb["passed"]);
   }
   CHECK(later == runs);  // each shared 40 s or more of its past with the base
@@ -107,32 +125,15 @@ const char* blocked_text = R"({ "name": "fq", "seed": 1, "duration_s": 120, "lay
 }  // namespace
 
 TEST_CASE("a forked sweep whose failed variants end quiet_after_failure: each equals its variant run from t = 0", "[fork][sweep][cli]") {
-  const auto dir = scratch("fork-quiet");
-  std::ofstream(dir / "s.json") << blocked_text;
-  const auto out = dir / "out";
   const int runs = 6;
-  const int rc = sh_quiet(bin + " sweep " + (dir / "s.json").string() + " --runs " + std::to_string(runs) +
-                          " --same-seed --fork -j2 --vary /timeline/2/duration_s=0.5:7 --out " + out.string());
-  REQUIRE((rc == 0 || rc == 1));
-  const json s = json::parse(slurp(out / "sweep.json"));
-  REQUIRE(s["variants"].size() == static_cast<std::size_t>(runs));
+  const auto [s, out, ref] = sweep_and_batch("fork-quiet", blocked_text, runs, "--vary /timeline/2/duration_s=0.5:7");
   CHECK(s["fork"]["forked"] == runs);
-  const auto ref = dir / "ref";
-  const int brc = sh_quiet(bin + " batch " + (out / "variants").string() + " -j2 --out " + ref.string());
-  REQUIRE((brc == 0 || brc == 1));
   int quiet = 0, passed = 0, with_evidence = 0;
   for (const auto& v : s["variants"]) {
     const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
     INFO(name << " " << v.dump());
     const auto a = out / name, b = ref / name;
-    REQUIRE(fs::exists(a / "report.json"));
-    REQUIRE(fs::exists(b / "report.json"));
-    CHECK(slurp(a / "events.jsonl") == slurp(b / "events.jsonl"));
-    CHECK(slurp(a / "trace.csv") == slurp(b / "trace.csv"));
-    const json ra = report_without_wall(a / "report.json"), rb = report_without_wall(b / "report.json");
-    CHECK(ra["state_hash"] == rb["state_hash"]);
-    CHECK(ra["end_reason"] == rb["end_reason"]);
-    CHECK(ra == rb);
+    const json rb = check_same_outputs(a, b);
     // the failure evidence too, byte for byte: a forked child draws it with the renderer the base
     // made before forking (Media::prepare_fork), a run from t = 0 with a renderer of its own
     const bool ea = fs::exists(a / "evidence" / "index.txt"), eb = fs::exists(b / "evidence" / "index.txt");
