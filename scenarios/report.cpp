@@ -116,11 +116,7 @@ bool trace_starts_with(const RunRecord& rec, const OutputsPast& p) {
 
 void OutputsPast::extend(const std::vector<sim::Message>& log, const std::vector<TraceSample>& samples) {
   if (log.size() < log_n || samples.size() < trace_n) return;  // not this run's growing log
-  for (std::size_t i = log_n; i < log.size(); ++i) {
-    sim::Message m = log[i];
-    m.t = tr6(m.t);  // as the record will hold it (Run::finish)
-    events += event_line(m);
-  }
+  for (std::size_t i = log_n; i < log.size(); ++i) events += event_line(as_recorded(log[i]));
   log_n = log.size();
   for (std::size_t i = trace_n; i < samples.size(); ++i) append_trace_row(trace, samples[i]);
   trace_n = samples.size();

@@ -16,6 +16,11 @@ namespace cargotwin::scenarios {
 
 // times in outputs: rounded to the microsecond so that text is short and stable
 inline double tr6(double t) { return std::round(t * 1e6) / 1e6; }
+// a bus message as the record holds it: its time rounded (RunRecord::log, events.jsonl)
+inline sim::Message as_recorded(sim::Message m) {
+  m.t = tr6(m.t);
+  return m;
+}
 
 // how a request ended (or that it has not), as the observer judged it (scenarios/observer.hpp);
 // the same words as the built-in cargoservice's (hold/request.hpp)

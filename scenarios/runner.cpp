@@ -397,8 +397,7 @@ struct Run::Impl {
       const sim::Message& m = log[quiet_log_seen];
       if (m.id != "sonardata") last_event_t = std::max(last_event_t, m.t);
       if (m.id == "sonardata" && !judge_sonardata) continue;
-      judged_log.push_back(m);
-      judged_log.back().t = tr6(m.t);
+      judged_log.push_back(as_recorded(m));
     }
     if (!at_rest()) last_event_t = t;
     if (step % quiet_check_every != 0 || t - last_event_t < quiet_s - 1e-9 || !bus.idle()) return false;
@@ -530,10 +529,7 @@ struct Run::Impl {
       judge_sonardata = !judge_sonardata;
       judged_log.clear();
       for (std::size_t i = 0; i < quiet_log_seen; ++i)
-        if (judge_sonardata || bus.log()[i].id != "sonardata") {
-          judged_log.push_back(bus.log()[i]);
-          judged_log.back().t = tr6(judged_log.back().t);
-        }
+        if (judge_sonardata || bus.log()[i].id != "sonardata") judged_log.push_back(as_recorded(bus.log()[i]));
     }
     wall0 = std::chrono::steady_clock::now();
   }
@@ -546,8 +542,9 @@ struct Run::Impl {
     // the record
     rec.sim_time_s = tr6(hw.world().time());
     rec.end_reason = end_reason;
-    rec.log = bus.log();
-    for (auto& m : rec.log) m.t = tr6(m.t);
+    rec.log.clear();
+    rec.log.reserve(bus.log().size());
+    for (const auto& m : bus.log()) rec.log.push_back(as_recorded(m));
     rec.requests = request_records();
     for (const auto& w : ports->warnings()) res.warnings.push_back(w);
     monitor->finish(rec.sim_time_s, rec.requests);
