@@ -26,7 +26,6 @@ prints the run's verdict and each expectation; exit status: the run's (0 passed,
 import json
 import os
 import re
-import shutil
 import signal
 import socket
 import subprocess
@@ -34,13 +33,9 @@ import sys
 import threading
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import loopback_broker  # noqa: E402
 
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def main():
@@ -61,7 +56,7 @@ def main():
         layout = path
     elif layout.endswith(".json"):
         layout = os.path.join(os.path.dirname(os.path.abspath(scen)), layout)
-    port = free_port()
+    port = loopback_broker.free_port()
     profile = opt("--profile")
     by_twin = "--sonar-by-twin" in a
     if by_twin:
@@ -74,29 +69,17 @@ def main():
     if profile:
         # the twin's copy: the declared contexts on free ports (a fixed one would collide between tests)
         doc = json.load(open(profile))
-        doc["contexts"] = ["127.0.0.1:%d" % free_port() for _ in doc.get("contexts", [])]
+        doc["contexts"] = ["127.0.0.1:%d" % loopback_broker.free_port() for _ in doc.get("contexts", [])]
         twin_profile = os.path.join(out, "twin-profile.json")
         json.dump(doc, open(twin_profile, "w"), indent=1)
         twin_args += ["--profile", twin_profile]
     broker = None
     mqtt = opt("--mqtt")
     if "--mosquitto" in a:
-        broker_bin = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.path.exists("/usr/sbin/mosquitto") else None)
-        if not broker_bin:
-            print("mosquitto not found (scripts/setup.sh --tests installs it)")
-            return 1 if os.environ.get("CI") else 77
-        mport = free_port()
-        conf = os.path.join(out, "mosquitto.conf")
-        with open(conf, "w") as f:
-            f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
-        broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "mosquitto.log"), "w"))
-        mqtt = "127.0.0.1:%d" % mport
-        for _ in range(100):  # until it accepts TCP
-            try:
-                socket.create_connection(("127.0.0.1", mport), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.05)
+        broker = loopback_broker.start(out)
+        if not broker:
+            return loopback_broker.missing_rc()
+        mqtt = broker.address
     if mqtt:
         twin_args += ["--mqtt", mqtt]
     twin = subprocess.Popen([cargotwin, "run", scen, "--system", "qak:127.0.0.1:%d" % port, "--port-basicrobot", "0",
@@ -148,8 +131,7 @@ def main():
     qs.send_signal(signal.SIGTERM)
     qrc = qs.wait(timeout=10)
     if broker:
-        broker.send_signal(signal.SIGTERM)
-        broker.wait(timeout=10)
+        broker.stop()
     err = twin.stderr.read()
     try:
         r = json.load(open(os.path.join(out, "run", "report.json")))

@@ -21,13 +21,14 @@ the bus messages. Exit 0 when every check holds.
 import json
 import os
 import re
-import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
 import urllib.request
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import loopback_broker  # noqa: E402
 
 failures = []
 
@@ -37,13 +38,6 @@ def check(cond, what):
     if not cond:
         failures.append(what)
 
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def get(url):
@@ -61,7 +55,7 @@ def main():
     timeout = float(a[a.index("--timeout") + 1]) if "--timeout" in a else 150
     os.makedirs(out, exist_ok=True)
     sc = json.load(open(scen))
-    sysport = free_port()
+    sysport = loopback_broker.free_port()
     cmd = [cargotwin, "serve", scen, "--port", "0", "--speed", "1", "--no-camera", "--out", os.path.join(out, "session"),
            "--system", "qak:127.0.0.1:%d" % sysport, "--port-basicrobot", "0", "--port-productservice", "0", "--port-devices", "0"]
     qextra = []
@@ -70,30 +64,18 @@ def main():
     pdoc = json.load(open(profile or os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scenarios", "profiles", "default.json")))
     if profile:
         twin_doc = dict(pdoc)
-        twin_doc["contexts"] = ["127.0.0.1:%d" % free_port() for _ in pdoc.get("contexts", [])]
+        twin_doc["contexts"] = ["127.0.0.1:%d" % loopback_broker.free_port() for _ in pdoc.get("contexts", [])]
         twin_profile = os.path.join(out, "twin-profile.json")
         json.dump(twin_doc, open(twin_profile, "w"), indent=1)
         cmd += ["--profile", twin_profile]
         qextra += ["--profile", profile]
     broker, mqtt_topic = None, pdoc.get("mqtt", {}).get("topic", "unibo/qak/events")
     if "--mosquitto" in a:
-        broker_bin = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.path.exists("/usr/sbin/mosquitto") else None)
-        if not broker_bin:
-            print("mosquitto not found (scripts/setup.sh --tests installs it)")
-            return 1 if os.environ.get("CI") else 77
-        mport = free_port()
-        conf = os.path.join(out, "mosquitto.conf")
-        with open(conf, "w") as f:
-            f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
-        broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "mosquitto.log"), "w"))
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", mport), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.05)
-        cmd += ["--mqtt", "127.0.0.1:%d" % mport]
-        qextra += ["--mqtt", "127.0.0.1:%d" % mport]
+        broker = loopback_broker.start(out)
+        if not broker:
+            return loopback_broker.missing_rc()
+        cmd += ["--mqtt", broker.address]
+        qextra += ["--mqtt", broker.address]
     srv = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=out)
     qs = None
     try:
@@ -177,7 +159,9 @@ def main():
             check(any(x["event"] == "wire_opened" and x["context"] == c for x in wire), "log.jsonl: a connection opened on " + c)
         check(all("t" in x and "wall_us" in x and "conn" in x for x in wire), "log.jsonl: every wire entry has t, wall_us, conn")
     finally:
-        for p in (qs, srv, broker):
+        if broker:
+            broker.stop()
+        for p in (qs, srv):
             if p and p.poll() is None:
                 p.send_signal(signal.SIGTERM)
                 try:

@@ -17,7 +17,6 @@ Exit 0 when every check passed; 1 with the first failed check; 77 when mosquitto
 import json
 import os
 import re
-import shutil
 import signal
 import socket
 import struct
@@ -26,17 +25,12 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import course_client as cc  # noqa: E402
+import loopback_broker  # noqa: E402
 
 TOPIC = "unibo/qak/events"
 
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def mqtt_str(s):
@@ -125,23 +119,12 @@ def main(argv):
         return 2
     cargotwin, scen, out = argv
     os.makedirs(out, exist_ok=True)
-    broker_bin = shutil.which("mosquitto") or ("/usr/sbin/mosquitto" if os.path.exists("/usr/sbin/mosquitto") else None)
-    if not broker_bin:
-        print("mosquitto not found (scripts/setup.sh --tests installs it)")
-        return 1 if os.environ.get("CI") else 77
-    mport = free_port()
-    conf = os.path.join(out, "mosquitto.conf")
-    with open(conf, "w") as f:
-        f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
-    broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=open(os.path.join(out, "mosquitto.log"), "w"))
+    broker = loopback_broker.start(out)
+    if not broker:
+        return loopback_broker.missing_rc()
+    mport = broker.port
     proc = None
     try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", mport), timeout=1).close()
-                break
-            except OSError:
-                time.sleep(0.05)
         watch = Mqtt(mport, "pywatch-%d" % os.getpid())
         watch.subscribe(TOPIC)
         run_out = os.path.join(out, "run")
@@ -200,8 +183,7 @@ def main(argv):
                 proc.wait(10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-        broker.send_signal(signal.SIGTERM)
-        broker.wait(10)
+        broker.stop()
 
 
 if __name__ == "__main__":
