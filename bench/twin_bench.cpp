@@ -19,10 +19,14 @@
 //             - leg by leg: MuJoCo starts each leg from Bullet's state at the leg's start and
 //               replays that leg's commands; the end-pose difference of every leg, and how far each
 //               engine ends from the no-slip model (the pose dead-reckoned from its own wheel angles:
-//               the closed forms of docs/FIDELITY.md, v = r(wl + wr)/2, yaw rate r(wl - wr)/2b).
+//               the closed forms of docs/FIDELITY.md, v = r(wl + wr)/2, yaw rate r(wl - wr)/2b);
+//             - stroke by stroke: each take and release of the clamp the same way (the container's
+//               and the chassis' end poses, the strokes' durations), and a take held with its
+//               container across the IOPort bed's edge (its pitch relative to the chassis: the
+//               clamp's free roll and pitch).
 //
 // Timed figures are Markdown table rows on stdout (bench/run.sh puts them into BENCH.md); the leg
-// table depends on simulated time only and goes to PEER_MD (docs/PEER.md).
+// and stroke tables depend on simulated time only and go to PEER_MD (docs/PEER.md).
 //
 // usage: twin_bench [REPEATS] [MJCF_OUT] [POSES_CSV] [PEER_MD]
 //   REPEATS default 5; MJCF_OUT: where to write the MuJoCo model; POSES_CSV: both robots' poses, per
@@ -30,7 +34,8 @@
 //        twin_bench --check    (CTest: one repeat, the model in the working folder, nothing else kept;
 //                               exit 77 when built without MuJoCo, 1 then if CI is set)
 // exit: 0; 1 when the comparison could not be made (MuJoCo refused the model, or diverged), or the
-//   bench's own checks failed (the replay's hash, the drive law's copy).
+//   bench's own checks failed (the replay's hash, the drive law's copy); with --check also when a leg
+//   or a stroke ends outside its bound.
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -146,11 +151,8 @@ struct WorldEvent {
   BodyState state;   // where it was delivered
 };
 
-// a `moverobot` leg of the recorded day: Bullet's state at its start and its end
-struct Leg {
-  std::size_t start = 0, end = 0;  // physics steps [start, end)
-  std::string what;                // the request's payload
-  bool done = false;               // moverobotdone (else moverobotfailed)
+// Bullet's state before a physics step: what the peer starts a leg or a stroke from
+struct StartState {
   BodyState chassis;
   double wheel_angle[2] = {0, 0}, wheel_rate[2] = {0, 0};
   robot::DriveLaw drive;
@@ -158,9 +160,28 @@ struct Leg {
   int clamped = -1;                                // the container in the clamp (holding), or -1
   sim::GripperState gripper = sim::GripperState::empty;
   double payload_kg = 0;
+};
+
+// a `moverobot` leg of the recorded day: Bullet's state at its start and its end
+struct Leg {
+  std::size_t start = 0, end = 0;  // physics steps [start, end)
+  std::string what;                // the request's payload
+  bool done = false;               // moverobotdone (else moverobotfailed)
+  StartState s;
   PoseSample b_start, b_end;
   NoSlip b_noslip;
   double b_wheel_z = 0;  // Bullet's wheel centres' height, summed over the leg's steps and wheels
+};
+
+// a stroke of the clamp in the recorded day: from the take or release command that starts it to the
+// step after which the gripper is no longer taking or releasing
+struct Stroke {
+  std::size_t start = 0, end = 0;  // physics steps [start, end)
+  bool take = true;
+  int container = -1;              // the one in the clamp (-1: a take that found none)
+  sim::GripperState outcome = sim::GripperState::empty;  // Bullet's state after it
+  StartState s;
+  BodyState b_chassis, b_container;  // Bullet's at the end
 };
 
 struct Recording {
@@ -168,6 +189,7 @@ struct Recording {
   std::vector<WorldEvent> events;
   std::vector<ContainerSpec> specs;  // by container index
   std::vector<Leg> legs;
+  std::vector<Stroke> strokes;
   std::vector<PoseSample> poses;     // at each whole second (before that second's first step)
   std::uint64_t last_hash = 0;       // the world's state hash before the last physics step
   bool drive_copy_exact = true;      // the bench's copy of the drive law followed the robot's bit for bit
@@ -179,6 +201,32 @@ struct Recording {
 // the hold world exactly as the runner builds it
 hold::HoldWorldConfig world_config(const scenarios::ScenarioDef& sc) { return scenarios::world_config(sc, sc.seed); }
 
+// Bullet's state now, as StartState keeps it (wr: the wheels' speeds, drive: the drive law's copy)
+StartState capture(const hold::HoldWorld& hw, const double wr[2], const robot::DriveLaw& drive) {
+  const auto& w = hw.world();
+  const auto& rb = hw.robot();
+  const auto& ks = hw.containers();
+  StartState st;
+  st.chassis = body_state(w, rb.chassis());
+  for (int i = 0; i < 2; ++i) {
+    st.wheel_angle[i] = wheel_angle(st.chassis, body_state(w, rb.wheel(i == 0 ? robot::Wheel::left : robot::Wheel::right)));
+    st.wheel_rate[i] = wr[i];
+  }
+  st.drive = drive;
+  for (std::size_t i = 0; i < ks.size(); ++i)
+    if (ks[i].present) {
+      st.present.push_back({static_cast<int>(i), body_state(w, ks[i].body)});
+      if (hw.carrying() && hw.place(ks[i]).where == hold::ContainerPlace::robot) {
+        st.clamped = static_cast<int>(i);
+        st.payload_kg = ks[i].mass_kg;
+      }
+    }
+  st.gripper = hw.gripper_state();
+  return st;
+}
+
+bool in_stroke(sim::GripperState g) { return g == sim::GripperState::taking || g == sim::GripperState::releasing; }
+
 Recording record(const scenarios::ScenarioDef& sc) {
   Recording rec;
   std::vector<bool> present;
@@ -187,6 +235,8 @@ Recording record(const scenarios::ScenarioDef& sc) {
   robot::DriveLaw copy;  // the robot's drive law, run alongside it: its state at any leg's start
   Leg open;
   bool is_open = false;
+  Stroke stroke;
+  bool stroke_open = false;
   const std::size_t per_s = static_cast<std::size_t>(std::lround(sc.config.physics_hz));
   scenarios::RunOptions opt;
   opt.on_physics_step = [&](const hold::HoldWorld& hw, const sim::Commands& cmd) {
@@ -224,26 +274,38 @@ Recording record(const scenarios::ScenarioDef& sc) {
         open = Leg{};
         open.start = k;
         open.what = m.payload;
-        open.chassis = body_state(w, rb.chassis());
-        for (int i = 0; i < 2; ++i) {
-          open.wheel_angle[i] = wheel_angle(open.chassis, body_state(w, rb.wheel(i == 0 ? robot::Wheel::left : robot::Wheel::right)));
-          open.wheel_rate[i] = wr[i];
-        }
-        open.drive = copy;
-        for (std::size_t i = 0; i < ks.size(); ++i)
-          if (ks[i].present) {
-            open.present.push_back({static_cast<int>(i), body_state(w, ks[i].body)});
-            if (hw.carrying() && hw.place(ks[i]).where == hold::ContainerPlace::robot) {
-              open.clamped = static_cast<int>(i);
-              open.payload_kg = ks[i].mass_kg;
-            }
-          }
-        open.gripper = hw.gripper_state();
-        if (open.gripper == sim::GripperState::taking || open.gripper == sim::GripperState::releasing) ++rec.legs_in_stroke;
+        open.s = capture(hw, wr, copy);
+        if (in_stroke(open.s.gripper)) ++rec.legs_in_stroke;
         open.b_start = pose_of(rb.truth());
         open.b_noslip.p = open.b_start;
         is_open = true;
       }
+    }
+    // strokes: closed when the gripper is seen out of its stroke (after the last step's physics),
+    // opened by the command that starts one (HoldWorld::gripper_step's conditions)
+    const auto gs = hw.gripper_state();
+    if (stroke_open) {
+      for (std::size_t i = 0; i < ks.size() && stroke.container < 0; ++i)
+        if (ks[i].present && hw.place(ks[i]).where == hold::ContainerPlace::moving) stroke.container = static_cast<int>(i);
+      if (!in_stroke(gs)) {
+        stroke.end = k;
+        stroke.outcome = gs;
+        stroke.b_chassis = body_state(w, rb.chassis());
+        if (stroke.container >= 0 && ks[static_cast<std::size_t>(stroke.container)].present)
+          stroke.b_container = body_state(w, ks[static_cast<std::size_t>(stroke.container)].body);
+        rec.strokes.push_back(stroke);
+        stroke_open = false;
+      }
+    }
+    const bool clamp_open = !in_stroke(gs) && gs != sim::GripperState::holding;
+    if (!stroke_open && ((cmd.gripper == sim::GripperCommand::take && clamp_open) ||
+                         (cmd.gripper == sim::GripperCommand::release && gs == sim::GripperState::holding))) {
+      stroke = Stroke{};
+      stroke.start = k;
+      stroke.take = cmd.gripper == sim::GripperCommand::take;
+      stroke.s = capture(hw, wr, copy);
+      stroke.container = stroke.s.clamped;
+      stroke_open = true;
     }
     if (is_open) {
       open.b_noslip.step(rp, wr[0], wr[1], w.dt());
@@ -306,6 +368,36 @@ std::vector<PoseSample> mujoco_day(MjPeer& peer, const Recording& rec, std::size
   return out;
 }
 
+// the peer at Bullet's state before physics step `step`
+void start_peer(MjPeer& peer, const StartState& st, std::size_t step) {
+  peer.reset();
+  peer.set_robot(st.chassis, st.wheel_angle, st.wheel_rate, st.drive);
+  for (const auto& [k, s] : st.present) peer.place(k, s);
+  if (st.clamped >= 0) peer.clamp_holding(st.clamped);
+  peer.set_time(step);
+}
+
+// the deliveries and removals of step s (not those of `first`: they are in its start state already)
+void apply_events(MjPeer& peer, const Recording& rec, std::size_t s, std::size_t first) {
+  if (s == first) return;
+  for (const auto& e : rec.events)
+    if (e.step == s) {
+      if (e.deliver) peer.place(e.index, e.state);
+      else peer.park(e.index);
+    }
+}
+
+// the strokes' bounds (twin_bench --check), each well inside what would change the outcome:
+// the container's place 5 mm (the clamp closes anywhere within 8 mm of its end); its tilt 0.1 deg
+// (0.26 mm at a 0.3 m container's edge, a sixth of the IOPort bed's 1.5 mm step, whose tip is 0.28
+// deg in the held take); the braked chassis 2 mm and 0.1 deg (a stroke jolts it by mm: with roll and
+// pitch locked in the jaw a release moved it 4 mm otherwise); the duration 0.05 s (12 steps: the
+// plans are the same, only the step the container enters the 8 mm window may differ)
+constexpr double stroke_cm_bound = 0.5, stroke_deg_bound = 0.1;
+constexpr double stroke_chassis_cm_bound = 0.2, stroke_chassis_deg_bound = 0.1;
+constexpr double stroke_s_bound = 0.05;
+constexpr double held_pitch_bound_deg = 0.1;  // the held take's tilt, 0.28 deg in Bullet
+
 struct LegResult {
   PoseSample end;
   NoSlip noslip;
@@ -316,19 +408,11 @@ struct LegResult {
 // one leg in MuJoCo from Bullet's state at its start, with that leg's commands and deliveries
 LegResult mujoco_leg(MjPeer& peer, const Recording& rec, const Leg& leg, const robot::RobotParams& rp) {
   LegResult out;
-  peer.reset();
-  peer.set_robot(leg.chassis, leg.wheel_angle, leg.wheel_rate, leg.drive);
-  for (const auto& [k, s] : leg.present) peer.place(k, s);
-  if (leg.clamped >= 0) peer.clamp_holding(leg.clamped);
-  peer.set_time(leg.start);
+  start_peer(peer, leg.s, leg.start);
   out.noslip.p = leg.b_start;
   const double dt = peer.model()->opt.timestep;
   for (std::size_t s = leg.start; s < leg.end; ++s) {
-    for (const auto& e : rec.events)
-      if (e.step == s && s > leg.start) {  // those at the start are in the leg's state already
-        if (e.deliver) peer.place(e.index, e.state);
-        else peer.park(e.index);
-      }
+    apply_events(peer, rec, s, leg.start);
     out.noslip.step(rp, peer.wheel_rate(0), peer.wheel_rate(1), dt);
     peer.step(rec.cmds[s]);
     out.wheel_z += peer.wheel_height(0) + peer.wheel_height(1);
@@ -411,6 +495,151 @@ std::vector<double> deg_of(const std::vector<Fig>& v) {
   return o;
 }
 std::size_t worst(const std::vector<double>& v) { return static_cast<std::size_t>(std::max_element(v.begin(), v.end()) - v.begin()); }
+
+// b's centre in a's frame (Bullet's frame axes)
+std::array<double, 3> in_frame(const BodyState& a, const BodyState& b) {
+  double r[9];
+  mat_of_quat(a.quat, r);
+  std::array<double, 3> o{};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) o[static_cast<std::size_t>(i)] += r[3 * j + i] * (b.pos[j] - a.pos[j]);
+  return o;
+}
+
+// two poses of one body apart: the centres (cm) and the rotation between them (deg: roll, pitch,
+// yaw in Bullet's frame, as euler_xyz reads them)
+struct PoseGap {
+  double cm = 0, roll = 0, pitch = 0, yaw = 0;
+};
+PoseGap pose_gap(const BodyState& a, const BodyState& b) {
+  const auto e = euler_xyz(a.quat, b.quat);
+  return {100 * std::hypot(a.pos[0] - b.pos[0], a.pos[1] - b.pos[1], a.pos[2] - b.pos[2]), deg(e[0]), deg(e[1]), deg(e[2])};
+}
+
+// one stroke in MuJoCo from Bullet's state at its start, with the recorded commands: the poses at
+// Bullet's end step, and when MuJoCo's own stroke ended (it runs on past Bullet's end, up to 3 s,
+// to find that)
+struct StrokeResult {
+  std::size_t end = 0;  // 0: still in its stroke 3 s after Bullet's ended
+  sim::GripperState outcome = sim::GripperState::empty;
+  int container = -1;
+  BodyState chassis, container_pose;
+  double force_peak_n = 0, force_mean_peak_n = 0;
+  bool ok = true;
+};
+
+StrokeResult mujoco_stroke(MjPeer& peer, const Recording& rec, const Stroke& st, double hz) {
+  StrokeResult out;
+  start_peer(peer, st.s, st.start);
+  const std::size_t cap = std::min(rec.cmds.size(), st.end + static_cast<std::size_t>(std::lround(3 * hz)));
+  for (std::size_t s = st.start;; ++s) {
+    if (s == st.end) {
+      out.chassis = peer.chassis_pose();
+      if (st.container >= 0) out.container_pose = peer.container_pose(st.container);
+    }
+    if (s > st.start && out.end == 0 && !in_stroke(peer.gripper_state())) {
+      out.end = s;
+      out.outcome = peer.gripper_state();
+    }
+    if ((s >= st.end && out.end) || s >= cap) break;
+    if (s == st.start + 1) out.container = peer.clamped();
+    apply_events(peer, rec, s, st.start);
+    peer.step(rec.cmds[s]);
+  }
+  out.force_peak_n = peer.stroke_force_peak();
+  out.force_mean_peak_n = peer.stroke_force_mean_peak();
+  out.ok = peer.finite();
+  return out;
+}
+
+// The clamp's roll and pitch, shown free: a take stopped by a hold (Commands::gripper_hold) when
+// the container's centre has passed the IOPort bed's edge by 5 cm, then held still for 1.5 s. The
+// bed is 1.5 mm above the deck; a container whose tilt is its own tips onto the deck's edge, one
+// whose tilt the clamp locks stays level on the bed's edge. Each engine holds on its own state.
+struct HeldTake {
+  double x_m = 0;            // the container's centre ahead of the chassis' origin, at the end
+  double pitch_deg = 0;      // the container's pitch relative to the chassis (Bullet's frame: + nose down)
+  double roll_deg = 0;
+  double chassis_pitch_deg = 0;
+  bool held = false;         // the hold point was reached
+};
+
+constexpr double held_settle_s = 1.5;
+
+// the commands of the held take: the stroke's own (the robot braked), the last of them after its
+// end, and the hold from the step the container's centre passes `at`
+sim::Commands held_cmd(const Recording& rec, const Stroke& st, std::size_t i, bool hold) {
+  sim::Commands c = rec.cmds[std::min(st.start + i, st.end - 1)];
+  if (st.start + i >= st.end) c.gripper = sim::GripperCommand::none;
+  c.gripper_hold = hold;
+  return c;
+}
+
+HeldTake held_take_bullet(const scenarios::ScenarioDef& sc, const Recording& rec, const Stroke& st, double at_m) {
+  hold::HoldWorld hw(world_config(sc));
+  std::size_t e = 0;
+  auto events = [&](std::size_t s) {
+    for (; e < rec.events.size() && rec.events[e].step == s; ++e) {
+      if (rec.events[e].deliver) hw.deliver_container(rec.events[e].pid, rec.events[e].mass_kg);
+      else hw.remove_container_at_ioport();
+    }
+  };
+  for (std::size_t s = 0; s < st.start; ++s) {
+    events(s);
+    hw.physics_step(rec.cmds[s]);
+  }
+  events(st.start);
+  HeldTake out;
+  const auto body = hw.containers()[static_cast<std::size_t>(st.container)].body;
+  std::size_t held_at = 0;
+  const std::size_t settle = static_cast<std::size_t>(std::lround(held_settle_s / hw.world().dt()));
+  for (std::size_t i = 0; i < 100000; ++i) {
+    const BodyState c = body_state(hw.world(), hw.robot().chassis()), k = body_state(hw.world(), body);
+    out.x_m = in_frame(c, k)[0];
+    if (!out.held && i > 0 && out.x_m <= at_m) {
+      out.held = true;
+      held_at = i;
+    }
+    if (out.held && i >= held_at + settle) {
+      const auto r = euler_xyz(c.quat, k.quat);
+      out.roll_deg = deg(r[0]);
+      out.pitch_deg = deg(r[1]);
+      const BodyState level;
+      out.chassis_pitch_deg = deg(euler_xyz(level.quat, c.quat)[1]);
+      break;
+    }
+    if (!out.held && !in_stroke(hw.gripper_state()) && i > 0) break;  // the stroke ended first
+    hw.physics_step(held_cmd(rec, st, i, out.held));
+  }
+  return out;
+}
+
+HeldTake held_take_mujoco(MjPeer& peer, const Recording& rec, const Stroke& st, double at_m, bool& ok) {
+  start_peer(peer, st.s, st.start);
+  HeldTake out;
+  std::size_t held_at = 0;
+  const std::size_t settle = static_cast<std::size_t>(std::lround(held_settle_s / peer.model()->opt.timestep));
+  for (std::size_t i = 0; i < 100000; ++i) {
+    const BodyState c = peer.chassis_pose(), k = peer.container_pose(st.container);
+    out.x_m = in_frame(c, k)[0];
+    if (!out.held && i > 0 && out.x_m <= at_m) {
+      out.held = true;
+      held_at = i;
+    }
+    if (out.held && i >= held_at + settle) {
+      const auto r = euler_xyz(c.quat, k.quat);
+      out.roll_deg = deg(r[0]);
+      out.pitch_deg = deg(r[1]);
+      const BodyState level;
+      out.chassis_pitch_deg = deg(euler_xyz(level.quat, c.quat)[1]);
+      break;
+    }
+    if (!out.held && !in_stroke(peer.gripper_state()) && i > 0) break;
+    peer.step(held_cmd(rec, st, i, out.held));
+  }
+  ok = peer.finite();
+  return out;
+}
 
 #endif
 
@@ -532,7 +761,7 @@ int main(int argc, char** argv) {
   const LegTable legs = run_legs(peer, rec, rp);
   const auto dcm = cm_of(legs.diff), ddeg = deg_of(legs.diff);
   std::ostringstream md;
-  char buf[512];
+  char buf[4096];
   auto put = [&](const char* fmt, auto... a) {
     std::snprintf(buf, sizeof buf, fmt, a...);
     md << buf;
@@ -570,6 +799,92 @@ int main(int argc, char** argv) {
         "%s (median %.2f cm against %.2f cm), and %s is the closer to the no-slip model.\n\n",
         tc.median, td.median, tc.max, td.max, sc_.median, sd.median, bs.median >= ms.median ? "Bullet" : "MuJoCo", std::max(bs.median, ms.median),
         std::min(bs.median, ms.median), bs.median >= ms.median ? "MuJoCo" : "Bullet");
+  }
+  // stroke by stroke: each take and release from Bullet's state at its start
+  const double hz = sc.config.physics_hz;
+  std::vector<StrokeResult> strokes;
+  bool strokes_ok = true;
+  for (const auto& st : rec.strokes) {
+    strokes.push_back(mujoco_stroke(peer, rec, st, hz));
+    strokes_ok = strokes_ok && strokes.back().ok;
+  }
+  std::vector<std::string> stroke_fail;  // the check's complaints
+  if (!rec.strokes.empty()) {
+    put("Strokes: %zu takes and releases of the clamp (from the command that starts one to the step after which the gripper is no longer "
+        "taking or releasing). MuJoCo starts each from Bullet's state at its start (chassis, wheels, drive law, every container, the one "
+        "in the clamp) and replays the same commands; the poses are compared at Bullet's end step, the container's rotation between the "
+        "engines as roll, pitch and yaw (Bullet's frame: pitch + is nose down), and MuJoCo's stroke runs on to its own end for its "
+        "duration. Bounds (the check): container %.1f cm and %.2f deg in each angle, chassis %.1f cm and %.2f deg, durations %.2f s "
+        "apart, the same outcome.\n\n",
+        rec.strokes.size(), stroke_cm_bound, stroke_deg_bound, stroke_chassis_cm_bound, stroke_chassis_deg_bound, stroke_s_bound);
+    md << "| stroke | start (s) | kind | container (kg) | Bullet (s) | MuJoCo (s) | container apart (cm) | roll, pitch, yaw (deg) | "
+          "Bullet pitch, roll to chassis (deg) | chassis apart (cm, deg) | MuJoCo stroke force: peak, 0.1 s mean peak (N) |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (std::size_t i = 0; i < rec.strokes.size(); ++i) {
+      const Stroke& st = rec.strokes[i];
+      const StrokeResult& r = strokes[i];
+      const double tb = static_cast<double>(st.end - st.start) / hz;
+      const double tm = r.end ? static_cast<double>(r.end - st.start) / hz : -1;
+      const PoseGap ch = pose_gap(st.b_chassis, r.chassis);
+      const Fig chf{ch.cm, std::abs(ch.yaw)};
+      const double mass = st.container >= 0 ? rec.specs[static_cast<std::size_t>(st.container)].mass_kg : 0;
+      PoseGap kg;
+      double bp = 0, br = 0;
+      if (st.container >= 0) {
+        kg = pose_gap(st.b_container, r.container_pose);
+        const auto e = euler_xyz(st.b_chassis.quat, st.b_container.quat);
+        br = deg(e[0]);
+        bp = deg(e[1]);
+      }
+      char tm_s[32];
+      if (r.end) std::snprintf(tm_s, sizeof tm_s, "%.3f", tm);
+      else std::snprintf(tm_s, sizeof tm_s, "> %.3f", tb + 3);
+      put("| %zu | %.2f | %s%s | %d (%.0f) | %.3f | %s%s | %.2f | %.2f, %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.0f, %.0f |\n", i + 1,
+          static_cast<double>(st.start) / hz, st.take ? "take" : "release", st.outcome == sim::GripperState::failed ? " (failed)" : "",
+          st.container + 1, mass, tb, tm_s, r.outcome != st.outcome ? " (other outcome)" : "", kg.cm, kg.roll, kg.pitch, kg.yaw, bp, br,
+          chf.cm, chf.deg, r.force_peak_n, r.force_mean_peak_n);
+      char why[256] = "";
+      if (!r.ok) std::snprintf(why, sizeof why, "MuJoCo diverged");
+      else if (r.outcome != st.outcome || r.container != (st.take ? st.container : st.s.clamped)) std::snprintf(why, sizeof why, "another outcome or container");
+      else if (!r.end || std::abs(tm - tb) > stroke_s_bound) std::snprintf(why, sizeof why, "durations %.3f s and %s s", tb, tm_s);
+      else if (kg.cm > stroke_cm_bound || std::max({std::abs(kg.roll), std::abs(kg.pitch), std::abs(kg.yaw)}) > stroke_deg_bound)
+        std::snprintf(why, sizeof why, "the container ends %.2f cm and %.2f, %.2f, %.2f deg apart", kg.cm, kg.roll, kg.pitch, kg.yaw);
+      else if (chf.cm > stroke_chassis_cm_bound || chf.deg > stroke_chassis_deg_bound)
+        std::snprintf(why, sizeof why, "the chassis ends %.2f cm and %.2f deg apart", chf.cm, chf.deg);
+      if (why[0]) stroke_fail.push_back("stroke " + std::to_string(i + 1) + " (" + (st.take ? "take" : "release") + "): " + why);
+    }
+    md << "\n";
+  }
+  // the held take (HeldTake): the heaviest container's take from the IOPort
+  int held_i = -1;
+  for (std::size_t i = 0; i < rec.strokes.size(); ++i) {
+    const Stroke& st = rec.strokes[i];
+    if (st.take && st.outcome == sim::GripperState::holding && st.container >= 0 &&
+        (held_i < 0 || rec.specs[static_cast<std::size_t>(st.container)].mass_kg >
+                           rec.specs[static_cast<std::size_t>(rec.strokes[static_cast<std::size_t>(held_i)].container)].mass_kg))
+      held_i = static_cast<int>(i);
+  }
+  if (held_i >= 0) {
+    const Stroke& st = rec.strokes[static_cast<std::size_t>(held_i)];
+    const double at = 0.5 * model_src.layout().cell_m - 0.05;  // the bed's edge is the cells' border, half a cell ahead
+    const HeldTake hb = held_take_bullet(sc, rec, st, at);
+    bool hok = true;
+    const HeldTake hm = held_take_mujoco(peer, rec, st, at, hok);
+    put("The clamp's roll and pitch (free in Bullet's clamp): stroke %d, the take of container %d (%.0f kg), stopped by a hold when its centre "
+        "is %.2f m ahead of the chassis' origin (5 cm past the IOPort bed's edge, which is %.1f mm above the deck), then held %.1f s. A "
+        "container whose tilt is its own tips onto the deck's edge; a clamp that locks its pitch keeps it level on the bed's edge.\n\n"
+        "| engine | centre ahead (m) | container pitch, roll to the chassis (deg) | chassis pitch (deg) |\n|---|---|---|---|\n"
+        "| Bullet | %.3f | %.3f, %.3f | %.3f |\n| MuJoCo | %.3f | %.3f, %.3f | %.3f |\n\n"
+        "Bound (the check): the two pitches within %.2f deg of each other.\n\n",
+        held_i + 1, st.container + 1, rec.specs[static_cast<std::size_t>(st.container)].mass_kg, at, 1000 * (model_src.ioport_bed_top_m() - model_src.deck_top_m()),
+        held_settle_s, hb.x_m, hb.pitch_deg, hb.roll_deg, hb.chassis_pitch_deg, hm.x_m, hm.pitch_deg, hm.roll_deg, hm.chassis_pitch_deg,
+        held_pitch_bound_deg);
+    if (!hb.held || !hm.held || !hok) stroke_fail.push_back("the held take did not reach its hold point in both engines, or MuJoCo diverged");
+    else if (std::abs(hb.pitch_deg - hm.pitch_deg) > held_pitch_bound_deg || std::abs(hb.roll_deg - hm.roll_deg) > held_pitch_bound_deg)
+      stroke_fail.push_back("the held take: the container's pitch to the chassis " + std::to_string(hb.pitch_deg) + " deg in Bullet, " +
+                            std::to_string(hm.pitch_deg) + " deg in MuJoCo");
+  } else {
+    stroke_fail.push_back("no take onto the deck was recorded");
   }
   // where the containers ended (the day replayed in MuJoCo above, last repeat)
   md << "Containers after the day (hold frame):\n\n| container | mass (kg) | Bullet x, y, z (m) | MuJoCo x, y, z (m) | apart (cm) |\n|---|---|---|---|---|\n";
@@ -616,13 +931,18 @@ int main(int argc, char** argv) {
     md << "\n";
   }
   std::printf("\n%s", md.str().c_str());
-  if (!day_ok || !legs.ok) {
-    std::printf("MuJoCo diverged (NaN, or an acceleration it reset the run for) in the %s.\n", !day_ok ? "day's replay" : "legs");
+  if (!day_ok || !legs.ok || !strokes_ok) {
+    std::printf("MuJoCo diverged (NaN, or an acceleration it reset the run for) in the %s.\n", !day_ok ? "day's replay" : !legs.ok ? "legs" : "strokes");
     status = 1;
   }
-  // the check (CTest): every leg within the issue's target, 1 cm and 1 deg (issue 17)
+  // the check (CTest): every leg within the issue's target, 1 cm and 1 deg (issue 17), and every stroke
+  // within its bounds (stroke_cm_bound ...)
   constexpr double leg_cm_bound = 1.0, leg_deg_bound = 1.0;
   if (check) {
+    for (const auto& f : stroke_fail) {
+      std::printf("%s\n", f.c_str());
+      status = 1;
+    }
     for (std::size_t i = 0; i < nl; ++i)
       if (legs.diff[i].cm > leg_cm_bound || legs.diff[i].deg > leg_deg_bound) {
         std::printf("leg %zu (%s): Bullet and MuJoCo end %.2f cm and %.2f deg apart (bound %.1f cm, %.1f deg)\n", i + 1, rec.legs[i].what.c_str(),
@@ -647,8 +967,8 @@ int main(int argc, char** argv) {
          << "wheel and gripper commands through the same drive law (`robot::DriveLaw`); the MuJoCo model (`bench/mujoco_peer.hpp`) is "
          << "written from the same robot parameters and hold fixtures as the Bullet world: chassis, hinged wheels with the rotor's "
          << "inertia, the sprung casters' spring-damper and rolling resistance (as `Robot` computes them), their bump-stop housings, the "
-         << "containers as free bodies and the clamp (x stroke servo, y locked, z free; a weld, so its roll and pitch are locked, "
-         << "which Bullet's clamp leaves free).\n\n"
+         << "containers as free bodies and the clamp (x stroke servo, y locked, z free, yaw locked, roll and pitch free, as Bullet's: a "
+         << "jaw in the chassis' tree whose joints are the stroke, z, roll and pitch, welded to the container while clamped).\n\n"
          << "The no-slip columns compare each engine with the closed forms of docs/FIDELITY.md: the pose dead-reckoned from that engine's "
          << "own wheel angles (v = r(wl + wr)/2, yaw rate r(wl - wr)/2b) against where its chassis really ended.\n\n";
     std::snprintf(buf, sizeof buf, "MuJoCo %s, contacts: %s (solref %.4g s, solimp %.3g..%.3g, noslip iterations %d); %d bodies, %d geoms; time step %.6f s.\n\n",
@@ -662,7 +982,7 @@ int main(int argc, char** argv) {
       const Leg& L = rec.legs[i];
       const Fig moved = gap(L.b_start, L.b_end);
       std::snprintf(buf, sizeof buf, "| %zu | %.2f | %zu | %s%s | %.0f | %.1f, %.1f | %.2f | %.2f | %.2f, %.2f | %.2f, %.2f | %.2f, %.2f |\n", i + 1,
-                    static_cast<double>(L.start) / sc.config.physics_hz, L.end - L.start, L.what.c_str(), L.done ? "" : " (failed)", L.payload_kg,
+                    static_cast<double>(L.start) / sc.config.physics_hz, L.end - L.start, L.what.c_str(), L.done ? "" : " (failed)", L.s.payload_kg,
                     moved.cm, moved.deg, legs.diff[i].cm, legs.diff[i].deg, legs.b_slip[i].cm, legs.b_slip[i].deg, legs.m_slip[i].cm,
                     legs.m_slip[i].deg, legs.turns[i].cm, legs.turns[i].deg);
       page << buf;
@@ -676,10 +996,15 @@ int main(int argc, char** argv) {
             "for the pairs that touch in the day (tyres, casters' housings and floor; containers on beds, deck and floor).\n"
          << "- The wheels: Bullet's wheel bodies have no gyroscopic term (robot/ddr.cpp); MuJoCo keeps the wheel body's own (its "
             "rotor inertia is the hinge's armature, without one).\n"
-         << "- The clamp: a weld from the chassis to the container whose target moves along the stroke and follows the container in z; "
-            "the weld's damping acts on z as well, and the stroke has no force limit (Bullet's servo has 450 N, which strokes planned "
-            "within the drive's 225 N thrust do not reach). The stroke is HoldWorld::gripper_step's: both follow hold::ClampStroke "
-            "(hold/gripper.hpp) with the same limits.\n"
+         << "- The clamp: Bullet's is a 6-dof joint (x a force-limited servo, y and yaw locked, z, roll and pitch free); MuJoCo's is a "
+            "2 kg jaw on the chassis with the joints x (the stroke), z, roll and pitch, welded to the container while clamped, so y and "
+            "yaw are held by the kinematic tree and z, roll and pitch meet only the jaw's inertia (its mass is taken from the chassis' "
+            "so that the empty robot is Bullet's). The stroke drives the jaw's x by a joint equality whose target moves at the planned "
+            "speed: no force limit (the stroke table gives the forces MuJoCo needed; the one-step peaks are the container dropping the "
+            "1.5 mm off the IOPort bed's edge) and, being soft, it follows the target 3.5 mm behind at 0.2 m/s. The stroke's plan is "
+            "HoldWorld::gripper_step's: both follow hold::ClampStroke (hold/gripper.hpp) with the same limits.\n"
+         << "- The deck is frictionless in both (rollers); in MuJoCo it is condim 1, since a zero-friction pyramid (condim 3) is four "
+            "equal rows on which MuJoCo's solver put 1e8 N in one step of a take.\n"
          << "- The casters: the same force law in both (Robot::caster_forces, applied before each step from the step's starting state).\n"
          << "- Bullet lets a container set down in its bay sleep; MuJoCo 2.2.2 steps it (part of MuJoCo's time in the steps/s ratio).\n";
     std::ofstream(peer_md) << page.str();

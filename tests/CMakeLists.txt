@@ -54,9 +54,10 @@ add_test(NAME bench/fidelity-check COMMAND fidelity_bench --check)
 set_tests_properties(bench/fidelity-check PROPERTIES TIMEOUT 300)
 
 # the MuJoCo peer (bench/twin_bench.cpp): the default day recorded once, replayed bare and in MuJoCo,
-# and every moverobot leg replayed in MuJoCo from Bullet's state at its start; fails when MuJoCo
-# refuses the model or diverges, the replay leaves the twin's trajectory, or a leg ends outside the
-# bound the bench states (skipped, exit 77, when built without MuJoCo; a failure then if CI is set)
+# and every moverobot leg and every take and release of the clamp replayed in MuJoCo from Bullet's
+# state at its start, and a take held across the IOPort bed's edge; fails when MuJoCo refuses the
+# model or diverges, the replay leaves the twin's trajectory, or a leg, a stroke or the held take
+# ends outside the bound the bench states (skipped, exit 77, when built without MuJoCo; a failure then if CI is set)
 add_test(NAME bench/twin-peer COMMAND twin_bench --check WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 set_tests_properties(bench/twin-peer PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
 
