@@ -182,6 +182,7 @@ struct Stroke {
   sim::GripperState outcome = sim::GripperState::empty;  // Bullet's state after it
   StartState s;
   BodyState b_chassis, b_container;  // Bullet's at the end
+  std::vector<std::pair<BodyState, BodyState>> b_track;  // Bullet's chassis and container before each step, once clamped
 };
 
 struct Recording {
@@ -287,6 +288,8 @@ Recording record(const scenarios::ScenarioDef& sc) {
     if (stroke_open) {
       for (std::size_t i = 0; i < ks.size() && stroke.container < 0; ++i)
         if (ks[i].present && hw.place(ks[i]).where == hold::ContainerPlace::moving) stroke.container = static_cast<int>(i);
+      if (stroke.container >= 0 && in_stroke(gs))
+        stroke.b_track.push_back({body_state(w, rb.chassis()), body_state(w, ks[static_cast<std::size_t>(stroke.container)].body)});
       if (!in_stroke(gs)) {
         stroke.end = k;
         stroke.outcome = gs;
@@ -397,6 +400,10 @@ constexpr double stroke_cm_bound = 0.5, stroke_deg_bound = 0.1;
 constexpr double stroke_chassis_cm_bound = 0.2, stroke_chassis_deg_bound = 0.1;
 constexpr double stroke_s_bound = 0.05;
 constexpr double held_pitch_bound_deg = 0.1;  // the held take's tilt, 0.28 deg in Bullet
+// the largest pitch to the chassis during a stroke, 0.5 deg on a take (the IOPort bed's 1.5 mm
+// step) and 1.5-1.7 on a release (the slot bed's 6 mm): under half the smaller, so that a clamp
+// that locks pitch (a weld, 0.02 deg) fails by far
+constexpr double stroke_tilt_bound_deg = 0.2;
 
 struct LegResult {
   PoseSample end;
@@ -525,8 +532,13 @@ struct StrokeResult {
   int container = -1;
   BodyState chassis, container_pose;
   double force_peak_n = 0, force_mean_peak_n = 0;
+  double pitch_extreme_deg = 0;  // the container's pitch to the chassis farthest from 0 before Bullet's end
   bool ok = true;
 };
+
+// the container's pitch to the chassis; the one of two values farther from 0
+double pitch_to_chassis_deg(const BodyState& c, const BodyState& k) { return deg(euler_xyz(c.quat, k.quat)[1]); }
+double extreme(double a, double b) { return std::abs(b) > std::abs(a) ? b : a; }
 
 StrokeResult mujoco_stroke(MjPeer& peer, const Recording& rec, const Stroke& st, double hz) {
   StrokeResult out;
@@ -543,6 +555,8 @@ StrokeResult mujoco_stroke(MjPeer& peer, const Recording& rec, const Stroke& st,
     }
     if ((s >= st.end && out.end) || s >= cap) break;
     if (s == st.start + 1) out.container = peer.clamped();
+    if (s > st.start && s < st.end && st.container >= 0 && peer.clamped() == st.container && in_stroke(peer.gripper_state()))
+      out.pitch_extreme_deg = extreme(out.pitch_extreme_deg, pitch_to_chassis_deg(peer.chassis_pose(), peer.container_pose(st.container)));
     apply_events(peer, rec, s, st.start);
     peer.step(rec.cmds[s]);
   }
@@ -815,11 +829,12 @@ int main(int argc, char** argv) {
         "in the clamp) and replays the same commands; the poses are compared at Bullet's end step, the container's rotation between the "
         "engines as roll, pitch and yaw (Bullet's frame: pitch + is nose down), and MuJoCo's stroke runs on to its own end for its "
         "duration. Bounds (the check): container %.1f cm and %.2f deg in each angle, chassis %.1f cm and %.2f deg, durations %.2f s "
-        "apart, the same outcome.\n\n",
-        rec.strokes.size(), stroke_cm_bound, stroke_deg_bound, stroke_chassis_cm_bound, stroke_chassis_deg_bound, stroke_s_bound);
+        "apart, the same outcome, the largest pitch to the chassis during the stroke (the container crossing a bed's edge) %.2f deg.\n\n",
+        rec.strokes.size(), stroke_cm_bound, stroke_deg_bound, stroke_chassis_cm_bound, stroke_chassis_deg_bound, stroke_s_bound,
+        stroke_tilt_bound_deg);
     md << "| stroke | start (s) | kind | container (kg) | Bullet (s) | MuJoCo (s) | container apart (cm) | roll, pitch, yaw (deg) | "
-          "Bullet pitch, roll to chassis (deg) | chassis apart (cm, deg) | MuJoCo stroke force: peak, 0.1 s mean peak (N) |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|\n";
+          "Bullet pitch, roll to chassis (deg) | largest pitch to chassis during the stroke, Bullet, MuJoCo (deg) | chassis apart (cm, deg) | "
+          "MuJoCo stroke force: peak, 0.1 s mean peak (N) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (std::size_t i = 0; i < rec.strokes.size(); ++i) {
       const Stroke& st = rec.strokes[i];
       const StrokeResult& r = strokes[i];
@@ -836,13 +851,15 @@ int main(int argc, char** argv) {
         br = deg(e[0]);
         bp = deg(e[1]);
       }
+      double bx = 0;
+      for (const auto& [c, k] : st.b_track) bx = extreme(bx, pitch_to_chassis_deg(c, k));
       char tm_s[32];
       if (r.end) std::snprintf(tm_s, sizeof tm_s, "%.3f", tm);
       else std::snprintf(tm_s, sizeof tm_s, "> %.3f", tb + 3);
-      put("| %zu | %.2f | %s%s | %d (%.0f) | %.3f | %s%s | %.2f | %.2f, %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.0f, %.0f |\n", i + 1,
+      put("| %zu | %.2f | %s%s | %d (%.0f) | %.3f | %s%s | %.2f | %.2f, %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.2f, %.2f | %.0f, %.0f |\n", i + 1,
           static_cast<double>(st.start) / hz, st.take ? "take" : "release", st.outcome == sim::GripperState::failed ? " (failed)" : "",
           st.container + 1, mass, tb, tm_s, r.outcome != st.outcome ? " (other outcome)" : "", kg.cm, kg.roll, kg.pitch, kg.yaw, bp, br,
-          chf.cm, chf.deg, r.force_peak_n, r.force_mean_peak_n);
+          bx, r.pitch_extreme_deg, chf.cm, chf.deg, r.force_peak_n, r.force_mean_peak_n);
       char why[256] = "";
       if (!r.ok) std::snprintf(why, sizeof why, "MuJoCo diverged");
       else if (r.outcome != st.outcome || r.container != (st.take ? st.container : st.s.clamped)) std::snprintf(why, sizeof why, "another outcome or container");
@@ -851,6 +868,8 @@ int main(int argc, char** argv) {
         std::snprintf(why, sizeof why, "the container ends %.2f cm and %.2f, %.2f, %.2f deg apart", kg.cm, kg.roll, kg.pitch, kg.yaw);
       else if (chf.cm > stroke_chassis_cm_bound || chf.deg > stroke_chassis_deg_bound)
         std::snprintf(why, sizeof why, "the chassis ends %.2f cm and %.2f deg apart", chf.cm, chf.deg);
+      else if (std::abs(bx - r.pitch_extreme_deg) > stroke_tilt_bound_deg)
+        std::snprintf(why, sizeof why, "the largest pitch to the chassis %.2f deg in Bullet, %.2f in MuJoCo", bx, r.pitch_extreme_deg);
       if (why[0]) stroke_fail.push_back("stroke " + std::to_string(i + 1) + " (" + (st.take ? "take" : "release") + "): " + why);
     }
     md << "\n";
