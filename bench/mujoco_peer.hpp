@@ -470,7 +470,8 @@ class MjPeer {
     stroke_target();
   }
   // nothing in the clamp: the jaw back at rest on the chassis, its joints locked there (the resting
-  // jaw and the chassis body are together Bullet's chassis: mjcf())
+  // jaw and the chassis body are together Bullet's chassis: mjcf()). While clamped its mass rides
+  // with the container, so the chassis is 2 kg lighter and the container 2 kg heavier than Bullet's.
   void unclamp() {
     if (clamped_ >= 0) m_->eq_active[k_weld_[static_cast<std::size_t>(clamped_)]] = 0;
     clamped_ = -1;

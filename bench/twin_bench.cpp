@@ -1018,7 +1018,7 @@ int main(int argc, char** argv) {
          << "- The clamp: Bullet's is a 6-dof joint (x a force-limited servo, y and yaw locked, z, roll and pitch free); MuJoCo's is a "
             "2 kg jaw on the chassis with the joints x (the stroke), z, roll and pitch, welded to the container while clamped, so y and "
             "yaw are held by the kinematic tree and z, roll and pitch meet only the jaw's inertia (its mass is taken from the chassis' "
-            "so that the empty robot is Bullet's). The stroke drives the jaw's x by a joint equality whose target moves at the planned "
+            "so that the empty robot is Bullet's; while clamped it rides with the container, 1.3 to 2.1 % of the day's containers' masses). The stroke drives the jaw's x by a joint equality whose target moves at the planned "
             "speed: no force limit (the stroke table gives the forces MuJoCo needed: over 0.1 s they stay well inside Bullet's 450 N; "
             "the one-step peak of the heaviest take is the step its rear leaves the IOPort bed's edge and drops onto the deck, where "
             "Bullet's servo would clip it) and, being soft, it follows the target 3.5 mm behind at 0.2 m/s. The stroke's plan is "
