@@ -27,3 +27,16 @@ else()
                               PROPERTIES HEADER_FILE_ONLY TRUE)
   target_compile_definitions(cargotwin_render PRIVATE CARGOTWIN_WITH_RENDER=0)
 endif()
+
+# the in-process video encoder (render/detail/libav_encoder.hpp): libavcodec and libavformat's
+# headers for their declarations; the libraries are loaded with dlopen on first use, never linked.
+# Without the headers VideoWriter has the ffmpeg program only.
+pkg_check_modules(LIBAV IMPORTED_TARGET libavcodec libavformat libavutil)
+if(LIBAV_FOUND)
+  target_include_directories(cargotwin_render SYSTEM PRIVATE ${LIBAV_INCLUDE_DIRS})
+  target_link_libraries(cargotwin_render PRIVATE ${CMAKE_DL_LIBS})
+  target_compile_definitions(cargotwin_render PRIVATE CARGOTWIN_WITH_LIBAV=1)
+else()
+  message(STATUS "cargotwin: libavcodec/libavformat headers not found: video through the ffmpeg program only")
+  target_compile_definitions(cargotwin_render PRIVATE CARGOTWIN_WITH_LIBAV=0)
+endif()

@@ -1,4 +1,4 @@
-// VideoWriter: ffmpeg as a child process fed raw frames through a pipe.
+// VideoWriter: libavcodec in this process, or ffmpeg as a child process fed raw frames through a pipe.
 #include "render/video.hpp"
 
 #include <fcntl.h>
@@ -19,6 +19,8 @@
 #include <mutex>
 #include <utility>
 #include <vector>
+
+#include "render/detail/libav_encoder.hpp"
 
 extern char** environ;
 
@@ -112,6 +114,17 @@ inline void block_to_yuv(const std::uint8_t* r0, const std::uint8_t* r1, int x, 
   u[x] = static_cast<std::uint8_t>(((-38 * r - 74 * g + 112 * b + 128) >> 8) + 128);
   v[x] = static_cast<std::uint8_t>(((112 * r - 94 * g - 18 * b + 128) >> 8) + 128);
 }
+// img with a black column and/or row added to make both sizes even (the program's pad filter did
+// the same: black, right and bottom)
+Image padded_even(const Image& img) {
+  Image out;
+  out.width = img.width + (img.width & 1);
+  out.height = img.height + (img.height & 1);
+  out.rgb.assign(static_cast<size_t>(out.width) * out.height * 3, 0);
+  for (int y = 0; y < img.height; ++y)
+    std::memcpy(&out.rgb[static_cast<size_t>(y) * out.width * 3], &img.rgb[static_cast<size_t>(y) * img.width * 3], static_cast<size_t>(img.width) * 3);
+  return out;
+}
 }  // namespace
 
 // BT.601, limited range (Y 16..235, Cb/Cr 16..240), what ffmpeg assumes for yuv420p without other
@@ -175,8 +188,27 @@ const std::vector<std::uint8_t>& Yuv420pSequence::convert(const Image& img) {
   return yuv_;
 }
 
+VideoWriter::VideoWriter() = default;
+
 VideoWriter::~VideoWriter() {
   if (is_open()) close();
+}
+
+bool VideoWriter::library_available(std::string* why) { return detail::load_libav(why); }
+
+VideoEncoder VideoWriter::chosen(VideoEncoder asked) {
+  if (asked != VideoEncoder::automatic) return asked;
+  const char* env = std::getenv("CARGOTWIN_VIDEO_ENCODER");
+  const std::string e = env ? env : "";
+  if (e == "library") return VideoEncoder::library;
+  if (e == "program") return VideoEncoder::program;
+  return VideoEncoder::automatic;
+}
+
+bool VideoWriter::available(const VideoOptions& opts) {
+  const VideoEncoder enc = chosen(opts.encoder);
+  if (enc != VideoEncoder::program && library_available()) return true;
+  return enc != VideoEncoder::library && ffmpeg_available(opts.ffmpeg);
 }
 
 bool VideoWriter::fail(const std::string& why) {
@@ -212,10 +244,35 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
   if (opts.fps <= 0) return fail("video fps = " + std::to_string(opts.fps) + " must be > 0");
   if (opts.threads < 0) return fail("video threads = " + std::to_string(opts.threads) + " must be >= 0 (0: ffmpeg's choice)");
   path_ = path;
-  width_ = width;
-  height_ = height;
+  width_ = enc_w_ = width;
+  height_ = enc_h_ = height;
   const std::filesystem::path p(path);
   tmp_ = (p.parent_path() / ("." + p.filename().string() + ".part.mp4")).string();
+  log_.clear();
+
+  const char* env = std::getenv("CARGOTWIN_VIDEO_ENCODER");
+  if (opts.encoder == VideoEncoder::automatic && env && *env && std::string(env) != "library" && std::string(env) != "program" &&
+      std::string(env) != "automatic")
+    return fail("CARGOTWIN_VIDEO_ENCODER = '" + std::string(env) + "': allowed are library, program and automatic");
+  const VideoEncoder enc_choice = chosen(opts.encoder);
+  std::string lib_why;
+  if (enc_choice != VideoEncoder::program && library_available(&lib_why)) {
+    // in this process: yuv420p of the size padded to even
+    yuv_ = true;
+    enc_w_ = width + (width & 1);
+    enc_h_ = height + (height & 1);
+    auto enc = std::make_unique<detail::LibavEncoder>();
+    std::string why;
+    if (!enc->open(tmp_, enc_w_, enc_h_, opts.fps, opts.crf, opts.preset, opts.threads, &why)) {
+      enc.reset();
+      std::error_code ec;
+      std::filesystem::remove(tmp_, ec);
+      return fail("cannot start the video '" + path + "': " + why);
+    }
+    lib_ = std::move(enc);
+    return true;
+  }
+  if (enc_choice == VideoEncoder::library) return fail("the in-process video encoder is not available: " + lib_why);
   log_ = path + ".log";
 
   // raw frames in on stdin at the given rate, H.264 yuv420p MP4 out, no audio; +faststart puts
@@ -261,7 +318,15 @@ bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out, Yu
     return false;
   }
   // out's storage is reused when it has the size (to_yuv420p writes every byte)
-  if (yuv_ && seq) {
+  if (enc_w_ != width_ || enc_h_ != height_) {
+    const Image p = padded_even(frame);
+    if (seq) {
+      const std::vector<std::uint8_t>& y = seq->convert(p);
+      out.assign(y.begin(), y.end());
+    } else {
+      to_yuv420p(p, out);
+    }
+  } else if (yuv_ && seq) {
     const std::vector<std::uint8_t>& y = seq->convert(frame);
     out.assign(y.begin(), y.end());
   } else if (yuv_) {
@@ -278,15 +343,25 @@ bool VideoWriter::write(const Image& frame) {
     return fail("frame " + std::to_string(frame.width) + "x" + std::to_string(frame.height) + " does not match the video's " +
                 std::to_string(width_) + "x" + std::to_string(height_));
   // frames come in their order here: only the blocks that changed are converted again
+  if (enc_w_ != width_ || enc_h_ != height_) return write_converted(seq_.convert(padded_even(frame)));
   return write_converted(yuv_ ? seq_.convert(frame) : frame.rgb);
 }
 
 bool VideoWriter::write_converted(const std::vector<std::uint8_t>& bytes) {
   if (!is_open()) return fail("write on a video that is not open");
-  const size_t want = static_cast<size_t>(width_) * height_ * (yuv_ ? 3 : 6) / 2;
+  const size_t want = static_cast<size_t>(enc_w_) * enc_h_ * (yuv_ ? 3 : 6) / 2;
   if (bytes.size() != want)
     return fail("a converted frame of " + std::to_string(bytes.size()) + " bytes does not match the video's " +
                 std::to_string(width_) + "x" + std::to_string(height_) + " (" + std::to_string(want) + " bytes)");
+  if (lib_) {
+    std::string why;
+    if (!lib_->write(bytes.data(), &why)) {
+      abort();
+      return fail("the video encoder stopped taking frames: " + why);
+    }
+    ++frames_;
+    return true;
+  }
   if (!write_all(fd_, bytes.data(), bytes.size())) {
     // ffmpeg has gone: collect its exit and its last words, then clean up
     const std::string why = std::strerror(errno);
@@ -305,10 +380,25 @@ bool VideoWriter::write_converted(const std::vector<std::uint8_t>& bytes) {
 // EOF to ffmpeg, wait for it, and only on a clean exit move the file into place
 bool VideoWriter::close() {
   if (!is_open()) return fail("close on a video that is not open");
+  std::error_code ec;
+  if (lib_) {
+    std::string why;
+    const bool ok = lib_->finish(&why);
+    lib_.reset();
+    if (!ok) {
+      std::filesystem::remove(tmp_, ec);
+      return fail("the video encoder failed writing '" + path_ + "': " + why);
+    }
+    std::filesystem::rename(tmp_, path_, ec);
+    if (ec) {
+      std::filesystem::remove(tmp_, ec);
+      return fail("cannot move the finished video to '" + path_ + "': " + ec.message());
+    }
+    return true;
+  }
   ::close(fd_);
   fd_ = -1;
   const int status = wait_child();
-  std::error_code ec;
   if (status != 0) {
     const std::string tail = log_tail(log_);
     std::filesystem::remove(tmp_, ec);
@@ -327,6 +417,7 @@ bool VideoWriter::close() {
 
 // closing the pipe alone would make ffmpeg finish the file: stop it, then remove what it wrote
 void VideoWriter::abort() {
+  lib_.reset();
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   if (pid_ > 0) {

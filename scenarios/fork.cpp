@@ -327,6 +327,7 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
           }
           // the shared past's text, made here once instead of in every child
           past.extend(base->bus().log(), base->record().trace);
+          media.before_first_fork();
           std::fflush(nullptr);  // else both would write what is buffered
           const pid_t pid = fork();
           if (pid == 0) child(*base, media, past, v, old_mask);

@@ -449,6 +449,7 @@ struct Media::Impl {
   // it is. fork() copies only the calling thread: a renderer that leaves a thread behind (llvmpipe
   // rasterising in threads of its own) cannot be shared, and is not kept.
   bool warm_for_fork = false;
+  bool drawn_before_fork = false;  // before_first_fork() has drawn
   void warm(const sim::SceneView& s) {
     warm_for_fork = false;
     // llvmpipe rasterising in the caller's thread (its pixels do not depend on it), without
@@ -588,6 +589,14 @@ struct Media::Impl {
     png(render::trajectory_plot(plan, tf, path, marks), "trajectory.png", written);
   }
 
+  render::VideoOptions evidence_video() const {
+    render::VideoOptions vo;
+    vo.fps = std::max(1, static_cast<int>(std::lround(o.evidence_hz / static_cast<double>(stride))));
+    vo.ffmpeg = o.ffmpeg;
+    vo.threads = 1;  // a short clip, often made beside other runs (a sweep's): the same file on any machine
+    return vo;
+  }
+
   void evidence(const RunResult& r, std::vector<std::string>& written) {
     if (fail_t < 0 || !o.evidence || kept.empty()) return;
     // the frames of the window before the first failure (at least the one nearest before it)
@@ -606,12 +615,9 @@ struct Media::Impl {
     std::error_code ec;
     fs::create_directories(path("evidence"), ec);
     render::VideoWriter clip;
-    render::VideoOptions vo;
+    const render::VideoOptions vo = evidence_video();
     const double rate = o.evidence_hz / static_cast<double>(stride);
-    vo.fps = std::max(1, static_cast<int>(std::lround(rate)));
-    vo.ffmpeg = o.ffmpeg;
-    vo.threads = 1;  // a short clip, often made beside other runs (a sweep's): the same file on any machine
-    bool clip_on = render::VideoWriter::ffmpeg_available(o.ffmpeg) && clip.open(path("evidence/evidence.mp4"), o.width, o.height, vo);
+    bool clip_on = render::VideoWriter::available(vo) && clip.open(path("evidence/evidence.mp4"), o.width, o.height, vo);
     // PNGs (the costly part: zlib) at evidence_png_hz and of the last frame, when the clip has
     // every frame; of every frame when there is no clip
     const double png_dt = clip_on ? 1.0 / o.evidence_png_hz : 0.0;
@@ -739,9 +745,19 @@ void Media::hook(RunOptions& opt) {
 void Media::prepare_fork() {
   Impl& m = *impl_;
   if (!m.o.evidence) return;
-  render::VideoWriter::ffmpeg_available(m.o.ffmpeg);
+  render::VideoWriter::available(m.evidence_video());  // the encoder's libraries loaded, or ffmpeg looked for
   if (!render::Renderer::preload(m.o.backend) || m.o.backend == render::Backend::null) return;
   m.warm_for_fork = true;  // at the first frame: a scene to draw
+}
+
+void Media::before_first_fork() {
+  Impl& m = *impl_;
+  if (m.drawn_before_fork || m.kept.empty() || m.warm_for_fork) return;  // warm_for_fork: not warmed yet
+  m.drawn_before_fork = true;
+  if (render::Renderer* r = m.evidence_slot().get(); r && r->available()) {
+    render::Image scratch;
+    r->render(m.kept.back().scene, scratch);
+  }
 }
 
 std::vector<std::string> Media::finish(const ScenarioDef& sc, const RunResult& r) {

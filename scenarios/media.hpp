@@ -79,6 +79,12 @@ class Media {
   // inherit it instead of doing it each. Leaves no thread behind (it sets LP_NUM_THREADS=0 unless
   // set; a renderer that made threads anyway is not kept). The evidence's bytes do not change.
   void prepare_fork();
+  // for that process, just before its first fork: the evidence renderer draws the latest scene
+  // kept once more. A scene of the day's start lacks much a later one has (a container on the
+  // deck, the LED, labels), and llvmpipe compiles code for each new kind of drawing when it first
+  // meets it: drawn here once, in every child that would have done it (~0.07 s each). No-op after
+  // the first call, or without prepare_fork's renderer.
+  void before_first_fork();
   // writes what was asked for; returns paths of what it wrote (relative to out_dir), for the report
   std::vector<std::string> finish(const ScenarioDef& sc, const RunResult& r);
   // what could not be made and why (ffmpeg missing, no OpenGL, a file not written), for stderr

@@ -25,12 +25,14 @@ $SUDO apt-get update
 # the main job. Everything `cmake -S . -B build` requires to configure is here, the test framework
 # included (catch2: headers only, small), so that the same build folder later serves the tests too;
 # cpp-httplib (headers only) is for `cargotwin serve`, which is part of the cargotwin program;
-# libmosquitto-dev is the MQTT client of the QAK wire (wire/mqtt.hpp, part of the cargotwin program).
+# libmosquitto-dev is the MQTT client of the QAK wire (wire/mqtt.hpp, part of the cargotwin program);
+# libav*-dev: the headers of the in-process video encoder (render/detail/libav_encoder.hpp), whose
+# libraries ffmpeg brings.
 $SUDO apt-get install -y --no-install-recommends \
   build-essential cmake pkg-config \
   libbullet-dev libeigen3-dev libosmesa6-dev \
   nlohmann-json3-dev catch2 libcli11-dev libstb-dev libpng-dev libcpp-httplib-dev libboost-dev libmosquitto-dev \
-  ffmpeg fonts-dejavu-core ca-certificates
+  ffmpeg libavcodec-dev libavformat-dev libavutil-dev fonts-dejavu-core ca-certificates
 [[ $TESTS == 1 ]] || exit 0
 
 # the browser test of `cargotwin serve`: Debian's chromium, and playwright-core at the version of

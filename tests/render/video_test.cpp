@@ -1,5 +1,6 @@
-// Tests of render/video.cpp: an mp4 through the ffmpeg program (checked with ffprobe when
-// present), odd frame sizes, and clean failures (ffmpeg missing, wrong frame size).
+// Tests of render/video.cpp: an mp4 made in-process (libavcodec) and through the ffmpeg program
+// (checked with ffprobe when present), odd frame sizes, and clean failures (encoder missing,
+// wrong frame size, bad options).
 #include <catch2/catch.hpp>
 
 #include "tests/tool_required.hpp"
@@ -39,6 +40,18 @@ std::string run(const std::string& cmd) {
   return out;
 }
 
+// the encoders a test runs with: each that is there, and under CI each must be
+std::vector<VideoEncoder> encoders() {
+  std::vector<VideoEncoder> out;
+  std::string why;
+  if (VideoWriter::library_available(&why)) out.push_back(VideoEncoder::library);
+  else cargotwin::testing::tool_missing("the in-process video encoder is not available: " + why);
+  if (VideoWriter::ffmpeg_available()) out.push_back(VideoEncoder::program);
+  else cargotwin::testing::tool_missing("ffmpeg not found (apt-get install ffmpeg)");
+  return out;
+}
+const char* name(VideoEncoder e) { return e == VideoEncoder::library ? "library" : "program"; }
+
 Image frame(int w, int h, int i) {
   Image img(w, h, {20, 20, 30});
   fill_rect(img, (i * 7) % (w - 20), h / 3, 20, 20, {240, 180, 40});
@@ -48,61 +61,70 @@ Image frame(int w, int h, int i) {
 }  // namespace
 
 TEST_CASE("the video writer makes a playable H.264 mp4", "[video]") {
-  if (!VideoWriter::ffmpeg_available()) {
-    cargotwin::testing::tool_missing("ffmpeg not found: video test skipped (apt-get install ffmpeg)");
-    return;
+  for (const VideoEncoder enc : encoders()) {
+    INFO("encoder: " << name(enc));
+    const std::string path = tmp_dir() + "/clip-" + name(enc) + ".mp4";
+    std::filesystem::remove(path);
+    // frames from the renderer when it works, else drawn by hand
+    RenderOptions o;
+    o.width = 320;
+    o.height = 240;
+    auto r = Renderer::create(o);
+    VideoWriter v;
+    REQUIRE(v.open(path, 320, 240, {.fps = 10, .encoder = enc}));
+    CHECK(v.is_open());
+    CHECK(v.encoder() == enc);
+    for (int i = 0; i < 12; ++i) {
+      test::SceneParams p;
+      p.robot_col = 0.1 * i;
+      p.wheel_angle = 0.3 * i;
+      const Image img = r->available() ? r->render(test::tf25_scene(p)) : frame(320, 240, i);
+      REQUIRE(v.write(img));
+    }
+    // nothing at the final path until close succeeds
+    CHECK_FALSE(std::filesystem::exists(path));
+    REQUIRE(v.close());
+    INFO(v.error());
+    CHECK(v.frames() == 12);
+    REQUIRE(std::filesystem::exists(path));
+    CHECK_FALSE(std::filesystem::exists(path + ".log"));
+    CHECK_FALSE(std::filesystem::exists(tmp_dir() + "/.clip-" + name(enc) + ".mp4.part.mp4"));
+    // an ISO media file: "ftyp" at byte 4
+    std::ifstream in(path, std::ios::binary);
+    std::vector<char> head(12);
+    in.read(head.data(), 12);
+    CHECK(std::string(head.data() + 4, 4) == "ftyp");
+    if (run("command -v ffprobe").empty()) {
+      cargotwin::testing::tool_missing("ffprobe not found: only the file's magic was checked");
+      continue;
+    }
+    const std::string info = run("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
+                                 "stream=codec_name,width,height,pix_fmt,nb_read_frames,r_frame_rate -of csv=p=0 '" + path + "'");
+    CHECK(info == "h264,320,240,yuv420p,10/1,12");
+    // faststart: the index (moov) before the frames (mdat)
+    std::ifstream all(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(all)), {});
+    REQUIRE(bytes.find("moov") != std::string::npos);
+    CHECK(bytes.find("moov") < bytes.find("mdat"));
   }
-  const std::string path = tmp_dir() + "/clip.mp4";
-  std::filesystem::remove(path);
-  // frames from the renderer when it works, else drawn by hand
-  RenderOptions o;
-  o.width = 320;
-  o.height = 240;
-  auto r = Renderer::create(o);
-  VideoWriter v;
-  REQUIRE(v.open(path, 320, 240, {.fps = 10}));
-  CHECK(v.is_open());
-  for (int i = 0; i < 12; ++i) {
-    test::SceneParams p;
-    p.robot_col = 0.1 * i;
-    p.wheel_angle = 0.3 * i;
-    const Image img = r->available() ? r->render(test::tf25_scene(p)) : frame(320, 240, i);
-    REQUIRE(v.write(img));
-  }
-  // nothing at the final path until close succeeds
-  CHECK_FALSE(std::filesystem::exists(path));
-  REQUIRE(v.close());
-  INFO(v.error());
-  CHECK(v.frames() == 12);
-  REQUIRE(std::filesystem::exists(path));
-  CHECK_FALSE(std::filesystem::exists(path + ".log"));
-  CHECK_FALSE(std::filesystem::exists(tmp_dir() + "/.clip.mp4.part.mp4"));
-  // an ISO media file: "ftyp" at byte 4
-  std::ifstream in(path, std::ios::binary);
-  std::vector<char> head(12);
-  in.read(head.data(), 12);
-  CHECK(std::string(head.data() + 4, 4) == "ftyp");
-  if (run("command -v ffprobe").empty()) {
-    cargotwin::testing::tool_missing("ffprobe not found: only the file's magic was checked");
-    return;
-  }
-  const std::string info = run("ffprobe -v error -select_streams v:0 -count_frames -show_entries "
-                               "stream=codec_name,width,height,pix_fmt,nb_read_frames -of csv=p=0 '" + path + "'");
-  CHECK(info == "h264,320,240,yuv420p,12");
 }
 
 TEST_CASE("odd frame sizes are padded to even ones", "[video]") {
-  if (!VideoWriter::ffmpeg_available()) {
-    cargotwin::testing::tool_missing("ffmpeg not found: video test skipped");
-    return;
+  for (const VideoEncoder enc : encoders()) {
+    INFO("encoder: " << name(enc));
+    const std::string path = tmp_dir() + "/odd-" + name(enc) + ".mp4";
+    VideoWriter v;
+    REQUIRE(v.open(path, 101, 75, {.encoder = enc}));
+    for (int i = 0; i < 3; ++i) REQUIRE(v.write(frame(101, 75, i)));
+    // the two-halves form too: converted bytes of the padded size
+    std::vector<std::uint8_t> bytes;
+    REQUIRE(v.convert(frame(101, 75, 3), bytes));
+    REQUIRE(v.write_converted(bytes));
+    REQUIRE(v.close());
+    CHECK(v.frames() == 4);
+    if (!run("command -v ffprobe").empty())
+      CHECK(run("ffprobe -v error -count_frames -show_entries stream=width,height,nb_read_frames -of csv=p=0 '" + path + "'") == "102,76,4");
   }
-  const std::string path = tmp_dir() + "/odd.mp4";
-  VideoWriter v;
-  REQUIRE(v.open(path, 101, 75));
-  for (int i = 0; i < 3; ++i) REQUIRE(v.write(frame(101, 75, i)));
-  REQUIRE(v.close());
-  if (!run("command -v ffprobe").empty())
-    CHECK(run("ffprobe -v error -show_entries stream=width,height -of csv=p=0 '" + path + "'") == "102,76");
 }
 
 TEST_CASE("video failures are reported, not crashed on", "[video]") {
@@ -110,31 +132,65 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
   std::filesystem::remove(path);
   SECTION("ffmpeg missing") {
     VideoWriter v;
-    CHECK_FALSE(v.open(path, 64, 64, {.ffmpeg = "/nonexistent/ffmpeg"}));
+    CHECK_FALSE(v.open(path, 64, 64, {.ffmpeg = "/nonexistent/ffmpeg", .encoder = VideoEncoder::program}));
     CHECK_THAT(v.error(), Catch::Contains("cannot start '/nonexistent/ffmpeg'"));
     CHECK_THAT(v.error(), Catch::Contains("apt-get install ffmpeg"));
     CHECK_FALSE(v.is_open());
     CHECK_FALSE(v.write(Image(64, 64)));
     CHECK_FALSE(VideoWriter::ffmpeg_available("/nonexistent/ffmpeg"));
   }
-  SECTION("a frame of the wrong size") {
-    if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
+  SECTION("the in-process encoder asked for, ffmpeg or not") {
+    std::string why;
     VideoWriter v;
-    REQUIRE(v.open(path, 64, 64));
-    CHECK_FALSE(v.write(Image(32, 32)));
-    CHECK_THAT(v.error(), Catch::Contains("does not match"));
-    v.abort();
-    CHECK_FALSE(v.is_open());
+    if (VideoWriter::library_available(&why)) {
+      REQUIRE(v.open(path, 64, 64, {.ffmpeg = "/nonexistent/ffmpeg", .encoder = VideoEncoder::library}));
+      CHECK(v.encoder() == VideoEncoder::library);
+      v.abort();
+    } else {
+      cargotwin::testing::tool_missing("the in-process video encoder is not available: " + why);
+      CHECK_FALSE(v.open(path, 64, 64, {.encoder = VideoEncoder::library}));
+      CHECK_THAT(v.error(), Catch::Contains("in-process video encoder is not available"));
+    }
   }
-  SECTION("ffmpeg refusing its arguments") {
-    if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
+  SECTION("a frame of the wrong size") {
+    for (const VideoEncoder enc : encoders()) {
+      INFO("encoder: " << name(enc));
+      VideoWriter v;
+      REQUIRE(v.open(path, 64, 64, {.encoder = enc}));
+      CHECK_FALSE(v.write(Image(32, 32)));
+      CHECK_THAT(v.error(), Catch::Contains("does not match"));
+      CHECK_FALSE(v.write_converted(std::vector<std::uint8_t>(10)));
+      CHECK_THAT(v.error(), Catch::Contains("does not match"));
+      v.abort();
+      CHECK_FALSE(v.is_open());
+    }
+  }
+  SECTION("the encoder refusing its options") {
+    for (const VideoEncoder enc : encoders()) {
+      INFO("encoder: " << name(enc));
+      VideoWriter v;
+      bool ok = v.open(path, 64, 64, {.preset = "no-such-preset", .encoder = enc});
+      if (enc == VideoEncoder::library) {
+        // refused at once, with the option named
+        CHECK_FALSE(ok);
+        CHECK_THAT(v.error(), Catch::Contains("preset 'no-such-preset'"));
+      } else {
+        REQUIRE(ok);  // the program refuses only once it has started
+        for (int i = 0; i < 50 && ok; ++i) ok = v.write(Image(64, 64));  // may see the broken pipe
+        if (ok) ok = v.close();
+        CHECK_FALSE(ok);
+        CHECK_THAT(v.error(), Catch::Contains("ffmpeg"));
+      }
+      CHECK_FALSE(v.is_open());
+      CHECK_FALSE(std::filesystem::exists(tmp_dir() + "/.never.mp4.part.mp4"));
+    }
+  }
+  SECTION("a bad CARGOTWIN_VIDEO_ENCODER") {
+    setenv("CARGOTWIN_VIDEO_ENCODER", "gpu", 1);
     VideoWriter v;
-    REQUIRE(v.open(path, 64, 64, {.preset = "no-such-preset"}));
-    bool ok = true;
-    for (int i = 0; i < 50 && ok; ++i) ok = v.write(Image(64, 64));  // may see the broken pipe
-    if (ok) ok = v.close();
-    CHECK_FALSE(ok);
-    CHECK_THAT(v.error(), Catch::Contains("ffmpeg"));
+    CHECK_FALSE(v.open(path, 64, 64));
+    CHECK_THAT(v.error(), Catch::Contains("CARGOTWIN_VIDEO_ENCODER = 'gpu': allowed are library, program and automatic"));
+    unsetenv("CARGOTWIN_VIDEO_ENCODER");
   }
   CHECK_FALSE(std::filesystem::exists(path));
   CHECK_FALSE(std::filesystem::exists(path + ".log"));
@@ -152,11 +208,12 @@ TEST_CASE("video failures are reported, not crashed on", "[video]") {
 }
 
 TEST_CASE("a video with a fixed number of x264 threads is the same file each time", "[video]") {
-  if (!VideoWriter::ffmpeg_available()) return cargotwin::testing::tool_missing("ffmpeg not found");
+  for (const VideoEncoder enc : encoders()) {
+  INFO("encoder: " << name(enc));
   // moving blocks: frames that differ in places, as a run's do (write() converts only what changed)
-  auto make = [](const std::string& path) {
+  auto make = [enc](const std::string& path) {
     VideoWriter v;
-    REQUIRE(v.open(path, 96, 64, {.fps = 5, .threads = 1}));
+    REQUIRE(v.open(path, 96, 64, {.fps = 5, .threads = 1, .encoder = enc}));
     for (int f = 0; f < 12; ++f) {
       Image img(96, 64);
       for (int y = 0; y < 64; ++y)
@@ -180,6 +237,7 @@ TEST_CASE("a video with a fixed number of x264 threads is the same file each tim
   };
   CHECK(!bytes(a).empty());
   CHECK(bytes(a) == bytes(b));
+  }
 }
 
 TEST_CASE("frames go to ffmpeg in yuv420p as ffmpeg itself would convert them", "[video]") {
