@@ -11,13 +11,14 @@
 # by the base and its children once per process, and the sum of PSS, which shares it out), the
 # verdicts of both (they must be identical), and the events.jsonl of every variant compared.
 #
-# usage: bench/fork_bench.sh          env: BUILD=build RUNS=200 JOBS=2
-# needs: a built $BUILD/cargotwin, node (to write the scenario), jq, /usr/bin/time, ps.
+# usage: bench/fork_bench.sh          env: BUILD=build RUNS=200 JOBS=2 REPEATS=3
+# needs: a built $BUILD/cargotwin, node (to write the scenario), jq, /usr/bin/time, python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
 RUNS=${RUNS:-200}
 JOBS=${JOBS:-2}
+REPEATS=${REPEATS:-3}
 CT=$BUILD/cargotwin
 OUT=BENCH.md
 TMP=$(mktemp -d /tmp/cargotwin-forkbench.XXXXXX)
@@ -37,47 +38,78 @@ node -e '
 FAULT_INDEX=$(jq '.timeline | length - 1' "$TMP/late-fault-day.json")
 VARY="/timeline/$FAULT_INDEX/at=130:190"
 
-# runs a sweep; prints "wall_s cpu_s peak_rss_kib peak_pss_kib" (the CPU times are the last line of
-# time's file: before it comes "Command exited with non-zero status 1" when a variant failed)
+# the peak memory of a process tree, sampled every 0.1 s by one process reading /proc (the sum of
+# RSS, which counts a page shared copy-on-write by the base and its children once per process, and
+# the sum of PSS, which shares it out): "peak_rss_kib peak_pss_kib" into $2 when the root has gone.
+# (A shell loop starting ps and awk for every sample took ~20 % of the machine from the sweep.)
+SAMPLER='
+import os, sys, time
+root, out = int(sys.argv[1]), sys.argv[2]
+def kids(pid):
+    try:
+        return [int(c) for t in os.listdir(f"/proc/{pid}/task") for c in open(f"/proc/{pid}/task/{t}/children").read().split()]
+    except OSError:
+        return []
+peak_r = peak_p = 0
+while os.path.exists(f"/proc/{root}"):
+    todo, seen = kids(root), set()  # the root is /usr/bin/time: not counted
+    r = p = 0
+    while todo:
+        q = todo.pop()
+        if q in seen:
+            continue
+        seen.add(q)
+        todo += kids(q)
+        try:
+            for line in open(f"/proc/{q}/smaps_rollup"):
+                if line.startswith("Rss:"): r += int(line.split()[1])
+                elif line.startswith("Pss:"): p += int(line.split()[1])
+        except OSError:
+            pass
+    peak_r, peak_p = max(peak_r, r), max(peak_p, p)
+    time.sleep(0.1)
+open(out, "w").write(f"{peak_r} {peak_p}\n")
+'
+
+# runs a sweep into $TMP/$1; prints "wall_s cpu_s peak_rss_kib peak_pss_kib" (the CPU times are the
+# last line of time's file: before it comes "Command exited with non-zero status 1" when a variant
+# failed)
 measure() {
   local name=$1; shift
-  local t0 t1 pid peak_rss=0 peak_pss=0
+  local t0 t1 pid
+  rm -rf "${TMP:?}/$name"
   t0=$(date +%s.%N)
   /usr/bin/time -f '%U %S' -o "$TMP/$name.cpu" "$CT" sweep "$TMP/late-fault-day.json" --runs "$RUNS" --same-seed -j"$JOBS" \
     --vary "$VARY" --out "$TMP/$name" "$@" >"$TMP/$name.log" 2>&1 &
   pid=$!
-  while kill -0 "$pid" 2>/dev/null; do
-    # the time process, the sweep under it, and the sweep's children (the runs)
-    local pids="$pid" p kids
-    for p in $pid $(ps -o pid= --ppid "$pid" 2>/dev/null); do
-      kids=$(ps -o pid= --ppid "$p" 2>/dev/null || true)
-      pids="$pids $p $kids"
-    done
-    local rss=0 pss=0
-    for p in $(echo "$pids" | tr ' ' '\n' | sort -u); do
-      [[ $p == "$pid" ]] && continue  # /usr/bin/time itself
-      if [[ -r /proc/$p/smaps_rollup ]]; then
-        read -r r s < <(awk '/^Rss:/ { r = $2 } /^Pss:/ { s = $2 } END { print r + 0, s + 0 }' "/proc/$p/smaps_rollup" 2>/dev/null || echo "0 0")
-        rss=$((rss + r))
-        pss=$((pss + s))
-      fi
-    done
-    ((rss > peak_rss)) && peak_rss=$rss
-    ((pss > peak_pss)) && peak_pss=$pss
-    sleep 0.1
-  done
+  python3 -c "$SAMPLER" "$pid" "$TMP/$name.mem" &
   wait "$pid" || true
   t1=$(date +%s.%N)
-  echo "$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf("%.2f", b - a) }') $(tail -1 "$TMP/$name.cpu" | awk '{ printf("%.2f", $1 + $2) }') $peak_rss $peak_pss"
+  wait  # the sampler, which ends with the sweep
+  echo "$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf("%.2f", b - a) }') $(tail -1 "$TMP/$name.cpu" | awk '{ printf("%.2f", $1 + $2) }') $(cat "$TMP/$name.mem")"
 }
+median() { tr ' ' '\n' | sort -g | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 
 UPTIME_START=$(uptime)
 log "load at the start: $UPTIME_START"
-log "$RUNS variants from scratch (--no-fork), -j$JOBS"
-read -r S_WALL S_CPU S_RSS S_PSS < <(measure scratch --no-fork)
-log "scratch: $S_WALL s wall; $RUNS variants forked (--fork), -j$JOBS"
-read -r F_WALL F_CPU F_RSS F_PSS < <(measure fork --fork)
-log "fork: $F_WALL s wall"
+# REPEATS pairs, from scratch then forked, one after the other: the machine's speed drifts by ~10 %
+# over minutes (a virtual machine's shared host), so each figure is the median of its REPEATS runs and
+# the pairs interleave. The outputs compared below are those of the first pair.
+S_WALLS="" F_WALLS="" S_CPUS="" F_CPUS="" S_RSSS="" F_RSSS="" S_PSSS="" F_PSSS=""
+for ((i = 1; i <= REPEATS; i++)); do
+  log "pair $i of $REPEATS: $RUNS variants from scratch (--no-fork), -j$JOBS"
+  read -r w c r p < <(measure "scratch$i" --no-fork)
+  S_WALLS+=" $w" S_CPUS+=" $c" S_RSSS+=" $r" S_PSSS+=" $p"
+  log "scratch: $w s wall; $RUNS variants forked (--fork), -j$JOBS"
+  read -r w c r p < <(measure "fork$i" --fork)
+  F_WALLS+=" $w" F_CPUS+=" $c" F_RSSS+=" $r" F_PSSS+=" $p"
+  log "fork: $w s wall"
+  if ((i > 1)); then rm -rf "${TMP:?}/scratch$i" "${TMP:?}/fork$i"; fi
+done
+mv "$TMP/scratch1" "$TMP/scratch"
+mv "$TMP/fork1" "$TMP/fork"
+S_WALL=$(echo $S_WALLS | median) F_WALL=$(echo $F_WALLS | median) S_CPU=$(echo $S_CPUS | median) F_CPU=$(echo $F_CPUS | median)
+S_RSS=$(echo $S_RSSS | median) F_RSS=$(echo $F_RSSS | median) S_PSS=$(echo $S_PSSS | median) F_PSS=$(echo $F_PSSS | median)
 UPTIME_END=$(uptime)
 
 S_PASS=$(jq '.passed' "$TMP/scratch/sweep.json")
@@ -113,16 +145,18 @@ Written by \`bench/fork_bench.sh\` on $(date -u '+%Y-%m-%d %H:%M UTC') at commit
 \`cargotwin sweep late-fault-day.json --runs $RUNS --same-seed -j$JOBS --vary $VARY\`: the default day plus a
 motor fault of the left wheel (20 % torque for 5 s) starting between 130 and 190 s (the day is ~199 s),
 with \`--no-fork\` (every variant from t = 0) and with \`--fork\` (the base runs once, each variant is
-forked off it just before its fault). One measurement each (not a median): the machine is shared.
+forked off it just before its fault). $REPEATS pairs of sweeps, each pair from scratch then forked; each
+figure is the median of its $REPEATS runs (the machine's speed drifts by ~10 % over minutes). Every
+run's wall time, s: --no-fork$S_WALLS; --fork$F_WALLS. Memory sampled by one process at 10 Hz.
 
 Load while measuring (\`uptime\`): at the start \`$UPTIME_START\`; at the end \`$UPTIME_END\`.
 
 | figure | --no-fork | --fork | ratio |
 |---|---|---|---|
-| wall time of the whole sweep, s | $S_WALL | $F_WALL | $SPEEDUP x |
-| CPU time of the sweep and its runs (user + system), s | $S_CPU | $F_CPU | $CPU_RATIO x |
-| peak memory of the process tree, sum of RSS, MiB | $(mib "$S_RSS") | $(mib "$F_RSS") | |
-| peak memory of the process tree, sum of PSS (shared pages shared out), MiB | $(mib "$S_PSS") | $(mib "$F_PSS") | |
+| wall time of the whole sweep (median), s | $S_WALL | $F_WALL | $SPEEDUP x |
+| CPU time of the sweep and its runs (user + system; median), s | $S_CPU | $F_CPU | $CPU_RATIO x |
+| peak memory of the process tree, sum of RSS (median), MiB | $(mib "$S_RSS") | $(mib "$F_RSS") | |
+| peak memory of the process tree, sum of PSS (shared pages shared out; median), MiB | $(mib "$S_PSS") | $(mib "$F_PSS") | |
 | variants passed | $S_PASS / $RUNS | $F_PASS / $RUNS | |
 | one passed variant's wall time (median), s | $S_MED_P | $F_MED_P | |
 | one failed variant's wall time (median; it renders its failure evidence, the same work in both), s | $S_MED_F | $F_MED_F | |
