@@ -139,14 +139,14 @@ struct Var {
 
 }  // namespace
 
-ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<ForkVariant>& variants, const ForkSweepOptions& opt) {
+ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, std::vector<ForkVariant> variants, const ForkSweepOptions& opt) {
   const auto t0 = clock_type::now();
   ForkSweepResult res;
   std::vector<Var> vars(variants.size());
   for (std::size_t i = 0; i < variants.size(); ++i) {
     Var& v = vars[i];
-    v.def = variants[i];
-    v.sc = load_scenario_file(v.def.file);
+    v.sc = std::move(variants[i].sc);
+    v.def = std::move(variants[i]);
     v.r.index = v.def.index;
     v.r.file = v.def.file;
     v.r.name = v.def.name;
@@ -319,6 +319,7 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
             if (running >= child_limit) pause();
           }
           if (g_fork_interrupt.load()) break;
+          media.before_first_fork();  // its renderer's thread joined: from here the process has one
           if (const std::size_t n = threads_in_process(); n != 1) {
             v.forkable = false;
             v.o.why_not = "the sweep's process has " + (n ? std::to_string(n) + " threads" : std::string("threads that cannot be counted")) +
@@ -327,7 +328,6 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, const std::vector<For
           }
           // the shared past's text, made here once instead of in every child
           past.extend(base->bus().log(), base->record().trace);
-          media.before_first_fork();
           std::fflush(nullptr);  // else both would write what is buffered
           const pid_t pid = fork();
           if (pid == 0) child(*base, media, past, v, old_mask);

@@ -60,6 +60,7 @@ std::size_t threads_in_process();
 struct ForkVariant {
   std::size_t index = 0;
   std::string file, name, dir;  // its variant file, run name, output folder
+  ScenarioDef sc;               // the file as loaded (load_scenario_file), done once by the caller
 };
 
 struct ForkSweepOptions {
@@ -89,6 +90,6 @@ struct ForkSweepResult {
 std::string fork_refusal(const ScenarioDef& base, const ScenarioDef& variant);
 
 // runs the variants as described above; writes nothing but the runs' own folders and out_dir/base/
-ForkSweepResult run_fork_sweep(const ScenarioDef& base, const std::vector<ForkVariant>& variants, const ForkSweepOptions& opt);
+ForkSweepResult run_fork_sweep(const ScenarioDef& base, std::vector<ForkVariant> variants, const ForkSweepOptions& opt);
 
 }  // namespace cargotwin::scenarios

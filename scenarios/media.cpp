@@ -405,6 +405,7 @@ struct Media::Impl {
   explicit Impl(MediaOptions opts) : o(std::move(opts)) {}
   // a run that never reached finish() (it threw) leaves no half video behind
   ~Impl() {
+    if (warm_thread.joinable()) warm_thread.join();
     video_thread.stop();
     if (video_on) video.abort();
   }
@@ -446,33 +447,57 @@ struct Media::Impl {
 
   // prepare_fork's renderer: made, and one frame drawn (shaders compiled, label textures made),
   // in the process children are forked off, so that a failed child draws its evidence with it as
-  // it is. fork() copies only the calling thread: a renderer that leaves a thread behind (llvmpipe
-  // rasterising in threads of its own) cannot be shared, and is not kept.
+  // it is. Made by a thread of its own while the run goes on (~0.3 s that the base would spend
+  // before its first fork, with the other core idle), handed over to this thread at the first
+  // fork (join_warm; an OpenGL context is current in one thread at a time, and the one that made
+  // it has ended). fork() copies only the calling thread: a renderer that leaves a thread behind
+  // (llvmpipe rasterising in threads of its own) cannot be shared, and is not kept.
   bool warm_for_fork = false;
   bool drawn_before_fork = false;  // before_first_fork() has drawn
-  void warm(const sim::SceneView& s) {
+  std::thread warm_thread;
+  std::unique_ptr<render::Renderer> warm_r;  // the thread's renderer, until joined
+  bool set_lp = false, set_cache = false;    // environment variables set for the thread's context
+  void start_warm(const sim::SceneView& s) {
     warm_for_fork = false;
     // llvmpipe rasterising in the caller's thread (its pixels do not depend on it), without
     // Mesa's on-disk shader cache (written by a thread of its own; the children compile nothing):
-    // read when the process's first context is made, so set only for it, and never over the
+    // read when the process's first context is made, so set only until it is, and never over the
     // user's own setting (then no renderer is made here)
-    const bool set_lp = !std::getenv("LP_NUM_THREADS"), set_cache = !std::getenv("MESA_SHADER_CACHE_DISABLE");
+    set_lp = !std::getenv("LP_NUM_THREADS");
+    set_cache = !std::getenv("MESA_SHADER_CACHE_DISABLE");
     if (set_lp) setenv("LP_NUM_THREADS", "0", 0);
     if (set_cache) setenv("MESA_SHADER_CACHE_DISABLE", "true", 0);
     const auto is = [](const char* var, std::string_view v) { return std::string_view(std::getenv(var)) == v; };
-    if (is("LP_NUM_THREADS", "0") && is("MESA_SHADER_CACHE_DISABLE", "true")) {
-      if (render::Renderer* r = evidence_renderer()) {
+    if (!is("LP_NUM_THREADS", "0") || !is("MESA_SHADER_CACHE_DISABLE", "true")) return unset_warm_env();
+    warm_thread = std::thread([this, scene = s, ro = view_options(o.evidence_samples), vo = evidence_video()] {
+      render::VideoWriter::available(vo);  // the encoder's libraries loaded (or ffmpeg looked for)
+      try {
+        auto r = render::Renderer::create(ro);
+        if (!r->available()) return;  // each child then finds out and says so, as a run would
         render::Image scratch;
-        r->render(s, scratch);
-        if (threads_in_process() != 1) evidence_slot().reset();
+        r->render(scene, scratch);
+        warm_r = std::move(r);
+      } catch (const std::exception&) {
+        // bad options: each child's evidence says so, as a run's would
       }
-    }
+    });
+  }
+  void unset_warm_env() {
     if (set_lp) unsetenv("LP_NUM_THREADS");
     if (set_cache) unsetenv("MESA_SHADER_CACHE_DISABLE");
+    set_lp = set_cache = false;
+  }
+  void join_warm() {
+    if (!warm_thread.joinable()) return;
+    warm_thread.join();
+    unset_warm_env();
+    if (warm_r && !evidence_slot()) evidence_slot() = std::move(warm_r);
+    warm_r.reset();
+    if (threads_in_process() != 1) evidence_slot().reset();
   }
 
   void frame(double t, const sim::SceneView& s) {
-    if (warm_for_fork) warm(s);
+    if (warm_for_fork) start_warm(s);
     if (video_on) {
       if (!video_thread.running()) video_thread.start(view_options(1), &video, video_workers());
       video_thread.push(s);
@@ -744,14 +769,13 @@ void Media::hook(RunOptions& opt) {
 
 void Media::prepare_fork() {
   Impl& m = *impl_;
-  if (!m.o.evidence) return;
-  render::VideoWriter::available(m.evidence_video());  // the encoder's libraries loaded, or ffmpeg looked for
-  if (!render::Renderer::preload(m.o.backend) || m.o.backend == render::Backend::null) return;
+  if (!m.o.evidence || m.o.backend == render::Backend::null) return;
   m.warm_for_fork = true;  // at the first frame: a scene to draw
 }
 
 void Media::before_first_fork() {
   Impl& m = *impl_;
+  m.join_warm();
   if (m.drawn_before_fork || m.kept.empty() || m.warm_for_fork) return;  // warm_for_fork: not warmed yet
   m.drawn_before_fork = true;
   if (render::Renderer* r = m.evidence_slot().get(); r && r->available()) {
@@ -762,6 +786,7 @@ void Media::before_first_fork() {
 
 std::vector<std::string> Media::finish(const ScenarioDef& sc, const RunResult& r) {
   Impl& m = *impl_;
+  m.join_warm();
   std::vector<std::string> written;
   if (m.video_on) {
     m.video_on = false;

@@ -74,13 +74,15 @@ class Media {
   // are written while the run goes, cannot be rebased: std::logic_error.
   void rebase(const std::string& out_dir, const std::string& scenario_name);
   // for a process that runs go on from by fork() (scenarios/fork.hpp), before the run: does once
-  // what each failed child's evidence would do first (looks for ffmpeg, loads the OpenGL library,
-  // and at the first frame makes the evidence renderer and draws with it), so that the children
-  // inherit it instead of doing it each. Leaves no thread behind (it sets LP_NUM_THREADS=0 unless
-  // set; a renderer that made threads anyway is not kept). The evidence's bytes do not change.
+  // what each failed child's evidence would do first, so that the children inherit it instead of
+  // doing it each: at the first frame a thread of its own loads the video encoder's libraries
+  // (or looks for ffmpeg) and the OpenGL library, makes the evidence renderer and draws with it,
+  // while the run goes on. before_first_fork() joins it: no thread is left behind (the context is
+  // made with LP_NUM_THREADS=0 unless that is set; a renderer that made threads anyway is not
+  // kept). The evidence's bytes do not change.
   void prepare_fork();
-  // for that process, just before its first fork: the evidence renderer draws the latest scene
-  // kept once more. A scene of the day's start lacks much a later one has (a container on the
+  // for that process, before each fork (only the first call does anything): prepare_fork's
+  // thread joined and its renderer taken over, which then draws the latest scene kept once more. A scene of the day's start lacks much a later one has (a container on the
   // deck, the LED, labels), and llvmpipe compiles code for each new kind of drawing when it first
   // meets it: drawn here once, in every child that would have done it (~0.07 s each). No-op after
   // the first call, or without prepare_fork's renderer.

@@ -159,6 +159,7 @@ int run_sweep(const SweepOptions& opt) {
     std::uint64_t seed;
     std::string name, file;
     std::vector<json> values;
+    ScenarioDef sc;  // the file as loaded: once, here (a sweep of 200 spent ~0.3 s loading them again)
   };
   std::vector<Variant> vars;
   const int width = static_cast<int>(std::to_string(opt.runs - 1).size());
@@ -184,7 +185,7 @@ int run_sweep(const SweepOptions& opt) {
     v.file = (vdir / (v.name + ".json")).string();
     write_file_atomic(v.file, d.dump(2) + "\n");
     try {
-      (void)load_scenario_file(v.file);
+      v.sc = load_scenario_file(v.file);
     } catch (const hold::InputError& e) {
       std::fprintf(stderr, "cargotwin sweep: variant %d (%s) is not a valid scenario: %s\n", i, said.c_str(), e.what());
       return 2;
@@ -201,7 +202,7 @@ int run_sweep(const SweepOptions& opt) {
   std::vector<std::string> why_not(vars.size());
   bool all_fork = true;
   for (std::size_t i = 0; i < vars.size(); ++i) {
-    why_not[i] = fork_refusal(base_sc, load_scenario_file(vars[i].file));
+    why_not[i] = fork_refusal(base_sc, vars[i].sc);
     all_fork = all_fork && why_not[i].empty();
   }
   const bool forking = opt.fork == SweepOptions::Fork::on || (opt.fork == SweepOptions::Fork::automatic && all_fork);
@@ -223,10 +224,10 @@ int run_sweep(const SweepOptions& opt) {
     fo.timeout_s = opt.timeout_s;
     fo.self = opt.self;
     std::vector<ForkVariant> fv;
-    for (const auto& v : vars) fv.push_back({v.index, v.file, v.name, (fs::path(out) / v.name).string()});
+    for (auto& v : vars) fv.push_back({v.index, v.file, v.name, (fs::path(out) / v.name).string(), std::move(v.sc)});
     fs::create_directories(out);
     fs::remove(fs::path(out) / "summary.json");
-    const auto fr = run_fork_sweep(base_sc, fv, fo);
+    const auto fr = run_fork_sweep(base_sc, std::move(fv), fo);
     outcomes = fr.outcomes;
     base_wall = fr.base_wall_s;
     const std::size_t bad = write_batch_summary(bo, fr.runs, fr.wall_s, fr.interrupted, fr.runs.size());
