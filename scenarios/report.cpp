@@ -4,9 +4,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 
 #include "hold/hold_world.hpp"
 #include "scenarios/monitor.hpp"
@@ -112,6 +114,43 @@ bool trace_starts_with(const RunRecord& rec, const OutputsPast& p) {
   return p.trace.ends_with(last);
 }
 
+// events.jsonl from log entry `first` on (the outer log's entries go before the first bus message
+// after them; a past is used only without an outer log)
+std::string events_from(const RunRecord& rec, std::size_t first) {
+  std::string out;
+  out.reserve((rec.log.size() - first) * 256);  // a line is ~220 bytes: no regrowing
+  std::size_t k = 0;
+  for (std::size_t i = first; i < rec.log.size(); ++i) {
+    const auto& m = rec.log[i];
+    for (; k < rec.outer_log.size() && rec.outer_log[k].first < m.t; ++k) out += rec.outer_log[k].second + '\n';
+    out += event_line(m);
+  }
+  for (; k < rec.outer_log.size(); ++k) out += rec.outer_log[k].second + '\n';
+  return out;
+}
+
+std::string trace_from(const RunRecord& rec, std::size_t first) {
+  std::string out;
+  out.reserve((rec.trace.size() - first) * 80);
+  for (std::size_t i = first; i < rec.trace.size(); ++i) append_trace_row(out, rec.trace[i]);
+  return out;
+}
+
+// the file as parts written one after the other (a forked child's past is not copied into one
+// string first: ~1 MB per child)
+void write_parts_atomic(const std::string& path, std::initializer_list<std::string_view> parts) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw std::runtime_error("cannot write " + tmp);
+    for (const std::string_view p : parts) f.write(p.data(), static_cast<std::streamsize>(p.size()));
+    f.flush();
+    if (!f) throw std::runtime_error("cannot write " + tmp);
+  }
+  fs::rename(tmp, path);
+}
+
+
 }  // namespace
 
 void OutputsPast::extend(const std::vector<sim::Message>& log, const std::vector<TraceSample>& samples) {
@@ -123,35 +162,13 @@ void OutputsPast::extend(const std::vector<sim::Message>& log, const std::vector
 }
 
 std::string events_jsonl(const RunRecord& rec, const OutputsPast* past) {
-  std::string out;
-  std::size_t first = 0;
-  if (past && log_starts_with(rec, *past)) {
-    out.reserve(past->events.size() + (rec.log.size() - past->log_n) * 256);
-    out = past->events;
-    first = past->log_n;
-  } else {
-    out.reserve(rec.log.size() * 256);  // a line is ~220 bytes: no regrowing
-  }
-  std::size_t k = 0;  // the outer log's entries go before the first bus message after them
-  for (std::size_t i = first; i < rec.log.size(); ++i) {
-    const auto& m = rec.log[i];
-    for (; k < rec.outer_log.size() && rec.outer_log[k].first < m.t; ++k) out += rec.outer_log[k].second + '\n';
-    out += event_line(m);
-  }
-  for (; k < rec.outer_log.size(); ++k) out += rec.outer_log[k].second + '\n';
-  return out;
+  if (past && log_starts_with(rec, *past)) return past->events + events_from(rec, past->log_n);
+  return events_from(rec, 0);
 }
 
 std::string trace_csv(const ScenarioDef&, const RunRecord& rec, const OutputsPast* past) {
-  std::string out = k_trace_header;
-  std::size_t first = 0;
-  if (past && trace_starts_with(rec, *past)) {
-    out += past->trace;
-    first = past->trace_n;
-  }
-  out.reserve(out.size() + (rec.trace.size() - first) * 80);
-  for (std::size_t i = first; i < rec.trace.size(); ++i) append_trace_row(out, rec.trace[i]);
-  return out;
+  if (past && trace_starts_with(rec, *past)) return k_trace_header + past->trace + trace_from(rec, past->trace_n);
+  return k_trace_header + trace_from(rec, 0);
 }
 
 std::string report_json(const ScenarioDef& sc, const RunResult& r) {
@@ -260,22 +277,15 @@ std::string junit_xml(const ScenarioDef& sc, const RunResult& r) {
   return o.str();
 }
 
-void write_file_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error("cannot write " + tmp);
-    f << text;
-    f.flush();
-    if (!f) throw std::runtime_error("cannot write " + tmp);
-  }
-  fs::rename(tmp, path);
-}
+void write_file_atomic(const std::string& path, const std::string& text) { write_parts_atomic(path, {text}); }
 
 void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir, const OutputsPast* past) {
   fs::create_directories(dir);
-  write_file_atomic((fs::path(dir) / "events.jsonl").string(), events_jsonl(r.record, past));
-  write_file_atomic((fs::path(dir) / "trace.csv").string(), trace_csv(sc, r.record, past));
+  const std::string events = (fs::path(dir) / "events.jsonl").string(), trace = (fs::path(dir) / "trace.csv").string();
+  if (past && log_starts_with(r.record, *past)) write_parts_atomic(events, {past->events, events_from(r.record, past->log_n)});
+  else write_parts_atomic(events, {events_from(r.record, 0)});
+  if (past && trace_starts_with(r.record, *past)) write_parts_atomic(trace, {k_trace_header, past->trace, trace_from(r.record, past->trace_n)});
+  else write_parts_atomic(trace, {k_trace_header, trace_from(r.record, 0)});
   write_file_atomic((fs::path(dir) / "junit.xml").string(), junit_xml(sc, r));
   write_file_atomic((fs::path(dir) / "report.json").string(), report_json(sc, r));
 }
