@@ -398,6 +398,16 @@ struct Media::Impl {
   std::vector<Kept> kept;
   std::int64_t next_k = 0, stride = 1;  // the next grid point to keep, and the grid's step
   std::optional<sim::SceneView> last_scene;
+  // the scenario named in the HUD of the frames kept so far, when a rebase has changed it ("":
+  // as kept). Applied when one is drawn: rewriting every kept frame made a forked child copy a
+  // page for each of them (~800 copy-on-write faults), to draw 50
+  std::string hud_scenario;
+  const sim::SceneView& named(const sim::SceneView& s, std::optional<sim::SceneView>& copy) const {
+    if (hud_scenario.empty() || s.hud.scenario == hud_scenario) return s;
+    copy = s;
+    copy->hud.scenario = hud_scenario;
+    return *copy;
+  }
 
   double fail_t = -1;
   std::string fail_what;
@@ -588,7 +598,8 @@ struct Media::Impl {
       warnings.push_back("trajectory.png not made: the renderer is not available (" + pr->why_not() + ")");
       return;
     }
-    const render::Image plan = pr->render(*last_scene);
+    std::optional<sim::SceneView> renamed;
+    const render::Image plan = pr->render(named(*last_scene, renamed));
     const render::PlanTransform tf = render::plan_transform(*last_scene, po);
     // the path at 10 Hz is smooth enough and keeps the plot light
     const auto& smp = r.record.samples;
@@ -654,7 +665,8 @@ struct Media::Impl {
       const bool as_png = k == frames.back() || k->t + 1e-9 >= next_png;
       if (!as_png && !clip_on) continue;
       if (!img) img = pngs.spare();
-      rr->render(k->scene, *img);
+      std::optional<sim::SceneView> renamed;
+      rr->render(named(k->scene, renamed), *img);
       failure_banner(*img, k->t, fail_t, fail_what);
       if (clip_on && !clip.write(*img)) {
         warnings.push_back("evidence/evidence.mp4 not written: " + clip.error());
@@ -717,8 +729,7 @@ void Media::rebase(const std::string& out_dir, const std::string& scenario_name)
   std::error_code ec;
   fs::create_directories(m.o.out_dir, ec);
   fs::remove_all(m.path("evidence"), ec);
-  for (auto& k : m.kept) k.scene.hud.scenario = scenario_name;
-  if (m.last_scene) m.last_scene->hud.scenario = scenario_name;
+  m.hud_scenario = scenario_name;
 }
 
 void Media::hook(RunOptions& opt) {
