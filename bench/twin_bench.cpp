@@ -589,6 +589,34 @@ sim::Commands held_cmd(const Recording& rec, const Stroke& st, std::size_t i, bo
   return c;
 }
 
+// the held take in one engine: poses() gives (chassis, container), gripper() the gripper's state,
+// step(commands) one physics step of dt seconds
+template <class Poses, class Gripper, class Step>
+HeldTake held_take_loop(const Recording& rec, const Stroke& st, double at_m, double dt, Poses poses, Gripper gripper, Step step) {
+  HeldTake out;
+  std::size_t held_at = 0;
+  const std::size_t settle = static_cast<std::size_t>(std::lround(held_settle_s / dt));
+  for (std::size_t i = 0; i < 100000; ++i) {
+    const auto [c, k] = poses();
+    out.x_m = in_frame(c, k)[0];
+    if (!out.held && i > 0 && out.x_m <= at_m) {
+      out.held = true;
+      held_at = i;
+    }
+    if (out.held && i >= held_at + settle) {
+      const auto r = euler_xyz(c.quat, k.quat);
+      out.roll_deg = deg(r[0]);
+      out.pitch_deg = deg(r[1]);
+      const BodyState level;
+      out.chassis_pitch_deg = deg(euler_xyz(level.quat, c.quat)[1]);
+      break;
+    }
+    if (!out.held && !in_stroke(gripper()) && i > 0) break;  // the stroke ended first
+    step(held_cmd(rec, st, i, out.held));
+  }
+  return out;
+}
+
 HeldTake held_take_bullet(const scenarios::ScenarioDef& sc, const Recording& rec, const Stroke& st, double at_m) {
   hold::HoldWorld hw(world_config(sc));
   std::size_t e = 0;
@@ -603,54 +631,18 @@ HeldTake held_take_bullet(const scenarios::ScenarioDef& sc, const Recording& rec
     hw.physics_step(rec.cmds[s]);
   }
   events(st.start);
-  HeldTake out;
   const auto body = hw.containers()[static_cast<std::size_t>(st.container)].body;
-  std::size_t held_at = 0;
-  const std::size_t settle = static_cast<std::size_t>(std::lround(held_settle_s / hw.world().dt()));
-  for (std::size_t i = 0; i < 100000; ++i) {
-    const BodyState c = body_state(hw.world(), hw.robot().chassis()), k = body_state(hw.world(), body);
-    out.x_m = in_frame(c, k)[0];
-    if (!out.held && i > 0 && out.x_m <= at_m) {
-      out.held = true;
-      held_at = i;
-    }
-    if (out.held && i >= held_at + settle) {
-      const auto r = euler_xyz(c.quat, k.quat);
-      out.roll_deg = deg(r[0]);
-      out.pitch_deg = deg(r[1]);
-      const BodyState level;
-      out.chassis_pitch_deg = deg(euler_xyz(level.quat, c.quat)[1]);
-      break;
-    }
-    if (!out.held && !in_stroke(hw.gripper_state()) && i > 0) break;  // the stroke ended first
-    hw.physics_step(held_cmd(rec, st, i, out.held));
-  }
-  return out;
+  return held_take_loop(
+      rec, st, at_m, hw.world().dt(),
+      [&] { return std::pair{body_state(hw.world(), hw.robot().chassis()), body_state(hw.world(), body)}; },
+      [&] { return hw.gripper_state(); }, [&](const sim::Commands& cmd) { hw.physics_step(cmd); });
 }
 
 HeldTake held_take_mujoco(MjPeer& peer, const Recording& rec, const Stroke& st, double at_m, bool& ok) {
   start_peer(peer, st.s, st.start);
-  HeldTake out;
-  std::size_t held_at = 0;
-  const std::size_t settle = static_cast<std::size_t>(std::lround(held_settle_s / peer.model()->opt.timestep));
-  for (std::size_t i = 0; i < 100000; ++i) {
-    const BodyState c = peer.chassis_pose(), k = peer.container_pose(st.container);
-    out.x_m = in_frame(c, k)[0];
-    if (!out.held && i > 0 && out.x_m <= at_m) {
-      out.held = true;
-      held_at = i;
-    }
-    if (out.held && i >= held_at + settle) {
-      const auto r = euler_xyz(c.quat, k.quat);
-      out.roll_deg = deg(r[0]);
-      out.pitch_deg = deg(r[1]);
-      const BodyState level;
-      out.chassis_pitch_deg = deg(euler_xyz(level.quat, c.quat)[1]);
-      break;
-    }
-    if (!out.held && !in_stroke(peer.gripper_state()) && i > 0) break;
-    peer.step(held_cmd(rec, st, i, out.held));
-  }
+  HeldTake out = held_take_loop(
+      rec, st, at_m, peer.model()->opt.timestep, [&] { return std::pair{peer.chassis_pose(), peer.container_pose(st.container)}; },
+      [&] { return peer.gripper_state(); }, [&](const sim::Commands& cmd) { peer.step(cmd); });
   ok = peer.finite();
   return out;
 }
