@@ -17,6 +17,12 @@ export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
 export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer
+# runs make their videos with the ffmpeg program here: in a process that has dlopened libOSMesa
+# (and LLVM) and then libavcodec's ~130 libraries, clang 14's LeakSanitizer reads a garbage entry of
+# glibc's dynamic TLS vector at exit ("DTLS 8 at 0x1e87-...") and its tracer crashes (signal 11).
+# The in-process encoder itself is still tested under the sanitizers by test_render, which asks for
+# it explicitly.
+export CARGOTWIN_VIDEO_ENCODER=program
 # the unit tests (every Catch2 test) and a few scenarios of the catalog; not the batch test, whose
 # wall-clock limit per run the sanitizers' slowdown can exceed
 ctest --test-dir "$build" --output-on-failure -j2 \
