@@ -35,6 +35,10 @@ import tempfile
 import threading
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import loopback_broker  # noqa: E402
+from loopback_broker import free_port  # noqa: E402
+
 failures = []
 
 
@@ -42,14 +46,6 @@ def check(cond, what):
     print(("ok   " if cond else "FAIL ") + what, flush=True)
     if not cond:
         failures.append(what)
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 class Reader:
@@ -207,16 +203,12 @@ def main():
         mqtt_args = []
         peer = None
         if mqtt_peer:
-            mport = free_port()
-            conf = os.path.join(tmp, "mosquitto.conf")
-            with open(conf, "w") as f:
-                f.write("listener %d 127.0.0.1\nallow_anonymous true\npersistence false\n" % mport)
-            broker_bin = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
-            broker = subprocess.Popen([broker_bin, "-c", conf], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            procs.append(broker)
-            time.sleep(0.5)
-            mqtt_args = ["--mqtt", "127.0.0.1:%d" % mport]
-            peer = subprocess.Popen([mqtt_peer, "127.0.0.1:%d" % mport, "unibo/qak/events"], stdin=subprocess.PIPE,
+            broker = loopback_broker.start(tmp)  # accepting connections when it returns
+            if broker is None:
+                return loopback_broker.missing_rc()
+            procs.append(broker.proc)
+            mqtt_args = ["--mqtt", broker.address]
+            peer = subprocess.Popen([mqtt_peer, broker.address, "unibo/qak/events"], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
             procs.append(peer)
             peer_out = Reader(peer.stdout, "peer")
