@@ -17,6 +17,8 @@
 #include <iterator>
 #include <map>
 #include <mutex>
+#include <optional>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -125,6 +127,18 @@ Image padded_even(const Image& img) {
     std::memcpy(&out.rgb[static_cast<size_t>(y) * out.width * 3], &img.rgb[static_cast<size_t>(y) * img.width * 3], static_cast<size_t>(img.width) * 3);
   return out;
 }
+// the encoder `automatic` stands for: the environment's CARGOTWIN_VIDEO_ENCODER (library, program;
+// unset or automatic: either, the library first), any other choice as it is; nullopt when the
+// variable holds something else
+std::optional<VideoEncoder> resolve(VideoEncoder asked) {
+  if (asked != VideoEncoder::automatic) return asked;
+  const char* env = std::getenv("CARGOTWIN_VIDEO_ENCODER");
+  const std::string_view e = env ? env : "";
+  if (e.empty() || e == "automatic") return VideoEncoder::automatic;
+  if (e == "library") return VideoEncoder::library;
+  if (e == "program") return VideoEncoder::program;
+  return std::nullopt;
+}
 }  // namespace
 
 // BT.601, limited range (Y 16..235, Cb/Cr 16..240), what ffmpeg assumes for yuv420p without other
@@ -196,19 +210,11 @@ VideoWriter::~VideoWriter() {
 
 bool VideoWriter::library_available(std::string* why) { return detail::load_libav(why); }
 
-VideoEncoder VideoWriter::chosen(VideoEncoder asked) {
-  if (asked != VideoEncoder::automatic) return asked;
-  const char* env = std::getenv("CARGOTWIN_VIDEO_ENCODER");
-  const std::string e = env ? env : "";
-  if (e == "library") return VideoEncoder::library;
-  if (e == "program") return VideoEncoder::program;
-  return VideoEncoder::automatic;
-}
-
 bool VideoWriter::available(const VideoOptions& opts) {
-  const VideoEncoder enc = chosen(opts.encoder);
-  if (enc != VideoEncoder::program && library_available()) return true;
-  return enc != VideoEncoder::library && ffmpeg_available(opts.ffmpeg);
+  const auto enc = resolve(opts.encoder);
+  if (!enc) return true;  // open() says what is wrong with the variable
+  if (*enc != VideoEncoder::program && library_available()) return true;
+  return *enc != VideoEncoder::library && ffmpeg_available(opts.ffmpeg);
 }
 
 bool VideoWriter::fail(const std::string& why) {
@@ -250,11 +256,11 @@ bool VideoWriter::open(const std::string& path, int width, int height, const Vid
   tmp_ = (p.parent_path() / ("." + p.filename().string() + ".part.mp4")).string();
   log_.clear();
 
-  const char* env = std::getenv("CARGOTWIN_VIDEO_ENCODER");
-  if (opts.encoder == VideoEncoder::automatic && env && *env && std::string(env) != "library" && std::string(env) != "program" &&
-      std::string(env) != "automatic")
-    return fail("CARGOTWIN_VIDEO_ENCODER = '" + std::string(env) + "': allowed are library, program and automatic");
-  const VideoEncoder enc_choice = chosen(opts.encoder);
+  const auto resolved = resolve(opts.encoder);
+  if (!resolved)
+    return fail("CARGOTWIN_VIDEO_ENCODER = '" + std::string(std::getenv("CARGOTWIN_VIDEO_ENCODER")) +
+                "': allowed are library, program and automatic");
+  const VideoEncoder enc_choice = *resolved;
   std::string lib_why;
   if (enc_choice != VideoEncoder::program && library_available(&lib_why)) {
     // in this process: yuv420p of the size padded to even
@@ -389,29 +395,24 @@ bool VideoWriter::close() {
       std::filesystem::remove(tmp_, ec);
       return fail("the video encoder failed writing '" + path_ + "': " + why);
     }
-    std::filesystem::rename(tmp_, path_, ec);
-    if (ec) {
+  } else {
+    ::close(fd_);
+    fd_ = -1;
+    const int status = wait_child();
+    if (status != 0) {
+      const std::string tail = log_tail(log_);
       std::filesystem::remove(tmp_, ec);
-      return fail("cannot move the finished video to '" + path_ + "': " + ec.message());
+      std::filesystem::remove(log_, ec);
+      return fail("ffmpeg failed (exit status " + std::to_string(status) + ") writing '" + path_ + "'" +
+                  (tail.empty() ? "" : ": " + tail));
     }
-    return true;
-  }
-  ::close(fd_);
-  fd_ = -1;
-  const int status = wait_child();
-  if (status != 0) {
-    const std::string tail = log_tail(log_);
-    std::filesystem::remove(tmp_, ec);
-    std::filesystem::remove(log_, ec);
-    return fail("ffmpeg failed (exit status " + std::to_string(status) + ") writing '" + path_ + "'" +
-                (tail.empty() ? "" : ": " + tail));
   }
   std::filesystem::rename(tmp_, path_, ec);
   if (ec) {
     std::filesystem::remove(tmp_, ec);
     return fail("cannot move the finished video to '" + path_ + "': " + ec.message());
   }
-  std::filesystem::remove(log_, ec);
+  if (!log_.empty()) std::filesystem::remove(log_, ec);
   return true;
 }
 

@@ -25,7 +25,8 @@ class LibavEncoder;
 }
 
 enum class VideoEncoder {
-  automatic,  // in this process when libavcodec/libavformat load, else the ffmpeg program
+  automatic,  // in this process when libavcodec/libavformat load, else the ffmpeg program (the
+              // environment's CARGOTWIN_VIDEO_ENCODER=library or program chooses instead)
   library,    // in this process only (an error when the libraries cannot be loaded)
   program,    // the ffmpeg program only
 };
@@ -94,9 +95,6 @@ class VideoWriter {
   static bool library_available(std::string* why = nullptr);
   // whether open() with these options can work at all (the library loaded, or the program found)
   static bool available(const VideoOptions& opts = {});
-  // the encoder `automatic` stands for: the environment's CARGOTWIN_VIDEO_ENCODER (library,
-  // program; unset or automatic: either, the library first), any other choice as it is
-  static VideoEncoder chosen(VideoEncoder asked);
 
  private:
   bool fail(const std::string& why);
