@@ -86,8 +86,7 @@ std::string slurp(const fs::path& p) {
 constexpr int exit_refused = 4;  // a child's Run::rebase refused: the variant goes again from scratch
 
 struct Var {
-  ForkVariant def;
-  ScenarioDef sc;
+  ForkVariant def;  // its file, names and loaded scenario (def.sc)
   std::vector<DueWatch> watch;  // its differing actions: the base's and the variant's versions
   bool forkable = false;
   enum class State { waiting, running, done } state = State::waiting;
@@ -111,21 +110,21 @@ struct Var {
   try {
     fs::remove(fs::path(v.def.dir) / "report.json", ec);
     try {
-      run.rebase(v.sc);
+      run.rebase(v.def.sc);
     } catch (const std::invalid_argument& e) {
       std::ofstream(fs::path(v.def.dir) / "fork-refused.txt") << e.what();
       std::fflush(nullptr);
       _exit(exit_refused);
     }
-    media.rebase(v.def.dir, v.sc.name);
+    media.rebase(v.def.dir, v.def.sc.name);
     while (run.step()) {
     }
     RunResult r = run.finish();
-    write_outputs(v.sc, r, v.def.dir, &past);
-    const auto pictures = media.finish(v.sc, r);
+    write_outputs(v.def.sc, r, v.def.dir, &past);
+    const auto pictures = media.finish(v.def.sc, r);
     if (!pictures.empty()) {
       r.media = pictures;
-      write_file_atomic((fs::path(v.def.dir) / "report.json").string(), report_json(v.sc, r));
+      write_file_atomic((fs::path(v.def.dir) / "report.json").string(), report_json(v.def.sc, r));
     }
     for (const auto& w : media.warnings()) std::fprintf(stderr, "cargotwin: warning: %s\n", w.c_str());
     rc = r.passed ? 0 : 1;
@@ -145,21 +144,20 @@ ForkSweepResult run_fork_sweep(const ScenarioDef& base_sc, std::vector<ForkVaria
   std::vector<Var> vars(variants.size());
   for (std::size_t i = 0; i < variants.size(); ++i) {
     Var& v = vars[i];
-    v.sc = std::move(variants[i].sc);
     v.def = std::move(variants[i]);
     v.r.index = v.def.index;
     v.r.file = v.def.file;
     v.r.name = v.def.name;
     v.r.dir = v.def.dir;
-    v.o.why_not = opt.scratch_all ? "--no-fork" : fork_refusal(base_sc, v.sc);
+    v.o.why_not = opt.scratch_all ? "--no-fork" : fork_refusal(base_sc, v.def.sc);
     v.forkable = v.o.why_not.empty();
   }
   // the watchers point into vars and base_sc: set once vars no longer moves
   for (auto& v : vars)
     if (v.forkable)
-      for (const std::size_t i : differing_actions(base_sc, v.sc)) {
+      for (const std::size_t i : differing_actions(base_sc, v.def.sc)) {
         v.watch.push_back({&base_sc.timeline[i]});
-        v.watch.push_back({&v.sc.timeline[i]});
+        v.watch.push_back({&v.def.sc.timeline[i]});
       }
 
   const std::string self = opt.self.empty() ? "" : fs::read_symlink(opt.self).string();

@@ -625,9 +625,11 @@ struct Media::Impl {
     png(render::trajectory_plot(plan, tf, path, marks), "trajectory.png", written);
   }
 
+  // the kept frames per simulated second (the grid thins as the run grows)
+  double evidence_rate() const { return o.evidence_hz / static_cast<double>(stride); }
   render::VideoOptions evidence_video() const {
     render::VideoOptions vo;
-    vo.fps = std::max(1, static_cast<int>(std::lround(o.evidence_hz / static_cast<double>(stride))));
+    vo.fps = std::max(1, static_cast<int>(std::lround(evidence_rate())));
     vo.ffmpeg = o.ffmpeg;
     vo.threads = 1;  // a short clip, often made beside other runs (a sweep's): the same file on any machine
     return vo;
@@ -652,7 +654,7 @@ struct Media::Impl {
     fs::create_directories(path("evidence"), ec);
     render::VideoWriter clip;
     const render::VideoOptions vo = evidence_video();
-    const double rate = o.evidence_hz / static_cast<double>(stride);
+    const double rate = evidence_rate();
     bool clip_on = render::VideoWriter::available(vo) && clip.open(path("evidence/evidence.mp4"), o.width, o.height, vo);
     // PNGs (the costly part: zlib) at evidence_png_hz and of the last frame, when the clip has
     // every frame; of every frame when there is no clip
