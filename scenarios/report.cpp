@@ -150,6 +150,19 @@ void write_parts_atomic(const std::string& path, std::initializer_list<std::stri
   fs::rename(tmp, path);
 }
 
+// a file's text in two parts: the shared past's (when the record starts with it) and the rest
+struct Parts {
+  std::string_view past;
+  std::string rest;
+};
+Parts events_parts(const RunRecord& rec, const OutputsPast* past) {
+  if (past && log_starts_with(rec, *past)) return {past->events, events_from(rec, past->log_n)};
+  return {{}, events_from(rec, 0)};
+}
+Parts trace_parts(const RunRecord& rec, const OutputsPast* past) {
+  if (past && trace_starts_with(rec, *past)) return {past->trace, trace_from(rec, past->trace_n)};
+  return {{}, trace_from(rec, 0)};
+}
 
 }  // namespace
 
@@ -162,13 +175,13 @@ void OutputsPast::extend(const std::vector<sim::Message>& log, const std::vector
 }
 
 std::string events_jsonl(const RunRecord& rec, const OutputsPast* past) {
-  if (past && log_starts_with(rec, *past)) return past->events + events_from(rec, past->log_n);
-  return events_from(rec, 0);
+  const Parts p = events_parts(rec, past);
+  return std::string(p.past) + p.rest;
 }
 
 std::string trace_csv(const ScenarioDef&, const RunRecord& rec, const OutputsPast* past) {
-  if (past && trace_starts_with(rec, *past)) return k_trace_header + past->trace + trace_from(rec, past->trace_n);
-  return k_trace_header + trace_from(rec, 0);
+  const Parts p = trace_parts(rec, past);
+  return k_trace_header + std::string(p.past) + p.rest;
 }
 
 std::string report_json(const ScenarioDef& sc, const RunResult& r) {
@@ -281,11 +294,9 @@ void write_file_atomic(const std::string& path, const std::string& text) { write
 
 void write_outputs(const ScenarioDef& sc, const RunResult& r, const std::string& dir, const OutputsPast* past) {
   fs::create_directories(dir);
-  const std::string events = (fs::path(dir) / "events.jsonl").string(), trace = (fs::path(dir) / "trace.csv").string();
-  if (past && log_starts_with(r.record, *past)) write_parts_atomic(events, {past->events, events_from(r.record, past->log_n)});
-  else write_parts_atomic(events, {events_from(r.record, 0)});
-  if (past && trace_starts_with(r.record, *past)) write_parts_atomic(trace, {k_trace_header, past->trace, trace_from(r.record, past->trace_n)});
-  else write_parts_atomic(trace, {k_trace_header, trace_from(r.record, 0)});
+  const Parts events = events_parts(r.record, past), trace = trace_parts(r.record, past);
+  write_parts_atomic((fs::path(dir) / "events.jsonl").string(), {events.past, events.rest});
+  write_parts_atomic((fs::path(dir) / "trace.csv").string(), {k_trace_header, trace.past, trace.rest});
   write_file_atomic((fs::path(dir) / "junit.xml").string(), junit_xml(sc, r));
   write_file_atomic((fs::path(dir) / "report.json").string(), report_json(sc, r));
 }
