@@ -517,8 +517,10 @@ struct Run::Impl {
     if (v.seed != res.seed) throw std::invalid_argument("the variant's seed " + std::to_string(v.seed) + " is not this run's " + std::to_string(res.seed));
     const auto differ = differing_actions(sc, v);
     // a run of the variant from t = 0 could have ended at a quiet tick already passed here, unless
-    // an `at` action of its own was still to come there (then its timeline was not waiting)
-    if (quiet_tick_seen && std::none_of(differ.begin(), differ.end(), [&](std::size_t i) { return v.timeline[i].at_s.has_value(); }))
+    // an `at` action of its own was still to come there (then its timeline was not waiting), or it
+    // is this run's timeline and expectations (then it decided as this run did: not to end)
+    const bool same_run = differ.empty() && v.raw.value("expect", nlohmann::json()) == sc.raw.value("expect", nlohmann::json());
+    if (quiet_tick_seen && !same_run && std::none_of(differ.begin(), differ.end(), [&](std::size_t i) { return v.timeline[i].at_s.has_value(); }))
       throw std::invalid_argument("this run was quiet for " + std::to_string(quiet_s) + " s before t=" + std::to_string(clock.time(step)) +
                                   ", where a run of the variant (no differing `at` action to come) could have ended (quiet_after_failure)");
     const auto plan = timeline.plan_rebase(v.timeline, differ, bus.log());

@@ -124,6 +124,32 @@ std::vector<json> sweep_values(const json& doc, const std::vector<VaryDef>& vary
   return out;
 }
 
+namespace {
+
+// `doc` (the scenario `sc` as a document) with the `at` of every timeline action that is timed in
+// `sc` and in every variant, and differs in one, set to the latest of those times
+template <class Variants>
+json latest_at_times(const json& doc, const ScenarioDef& sc, const Variants& vars) {
+  json out = doc;
+  for (std::size_t i = 0; i < sc.timeline.size(); ++i) {
+    if (!sc.timeline[i].at_s) continue;
+    double latest = *sc.timeline[i].at_s;
+    bool timed = true, differs = false;
+    for (const auto& v : vars) {
+      if (v.sc.timeline.size() != sc.timeline.size() || !v.sc.timeline[i].at_s) {
+        timed = false;
+        break;
+      }
+      differs = differs || *v.sc.timeline[i].at_s != *sc.timeline[i].at_s;
+      latest = std::max(latest, *v.sc.timeline[i].at_s);
+    }
+    if (timed && differs) out["timeline"][i]["at"] = latest;
+  }
+  return out;
+}
+
+}  // namespace
+
 int run_sweep(const SweepOptions& opt) {
   // the scenario, validated as it is
   ScenarioDef sc;
@@ -193,12 +219,23 @@ int run_sweep(const SweepOptions& opt) {
     vars.push_back(std::move(v));
   }
 
-  // the base: the scenario as the variants have it (absolute paths, the base seed)
+  // the base: the scenario as the variants have it (absolute paths, the base seed), with each
+  // timeline action to which the variants give other `at` times at the latest of them. A variant
+  // forks off just before the earlier of its own version and the base's: with the file's own time
+  // (any value, often the range's middle) every later variant would fork there, not at its own.
   json base_doc = doc;
   base_doc["seed"] = base;
   const std::string base_file = (fs::path(out) / "base.json").string();
-  write_file_atomic(base_file, base_doc.dump(2) + "\n");
-  const ScenarioDef base_sc = load_scenario_file(base_file);
+  const json latest_doc = latest_at_times(base_doc, sc, vars);
+  write_file_atomic(base_file, latest_doc.dump(2) + "\n");
+  ScenarioDef base_sc;
+  try {
+    base_sc = load_scenario_file(base_file);
+  } catch (const hold::InputError&) {
+    // the latest times do not fit the file's other parts (an expectation's time, say): its own times
+    write_file_atomic(base_file, base_doc.dump(2) + "\n");
+    base_sc = load_scenario_file(base_file);
+  }
   std::vector<std::string> why_not(vars.size());
   bool all_fork = true;
   for (std::size_t i = 0; i < vars.size(); ++i) {

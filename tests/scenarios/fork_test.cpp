@@ -106,6 +106,33 @@ TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant fi
   CHECK(fs::exists(out / "base" / "report.json"));
 }
 
+TEST_CASE("a sweep's base has a varied `at` at the latest time: each variant forks just before its own", "[fork][sweep][cli]") {
+  // the file's noise at 50 s, below most of the range: a base with it there would fork every later
+  // variant at 50 s. The base has it at the latest variant's time instead, and forks each at its own
+  std::string text = scenario_text;
+  const std::string at80 = "\"at\": 80,";
+  REQUIRE(text.find(at80) != std::string::npos);
+  text.replace(text.find(at80), at80.size(), "\"at\": 50,");
+  const int runs = 6;
+  const auto [s, out, ref] = sweep_and_batch("fork-latest", text.c_str(), runs, "--vary /timeline/2/at=45:80");
+  CHECK(s["fork"]["forked"] == runs);
+  double latest = 50;
+  for (const auto& v : s["variants"]) latest = std::max(latest, v["values"]["/timeline/2/at"].get<double>());
+  const json base = json::parse(slurp(out / "base.json"));
+  CHECK(base["timeline"][2]["at"].get<double>() == latest);
+  CHECK(latest > 60);  // the draws of seeds 5..10 reach past the file's time
+  for (const auto& v : s["variants"]) {
+    const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
+    INFO(name << " " << v.dump());
+    const double at = v["values"]["/timeline/2/at"].get<double>(), t = v["fork"]["t"].get<double>();
+    // at the first controller tick (50 Hz) at or after its own time, or at the base's end (the
+    // variant with the latest time is the base: it differs in nothing)
+    if (at == latest) CHECK(t >= at);
+    else CHECK((t >= at - 1e-9 && t < at + 0.02 + 1e-9));
+    check_same_outputs(out / name, ref / name);
+  }
+}
+
 namespace {
 
 // a crate on the way to the IOPort as the robot sets off, for a varied while (the six drawn with
@@ -266,6 +293,11 @@ TEST_CASE("Run::rebase refuses a variant that a run from t = 0 could have ended 
   }
   REQUIRE_FALSE(run.done());
   CHECK_THROWS_AS(run.rebase(strict), std::invalid_argument);
+  // the base's own timeline and expectations under another name decided at those ticks as the base
+  // did: it forks
+  json same = base;
+  same["name"] = "same";
+  REQUIRE_NOTHROW(run.rebase(parse_scenario(same, "<same>")));
 
   // with an `at` action of its own still to come its timeline was not waiting at those ticks: it
   // forks, and ends as the run from t = 0 does
