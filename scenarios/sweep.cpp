@@ -126,24 +126,26 @@ std::vector<json> sweep_values(const json& doc, const std::vector<VaryDef>& vary
 
 namespace {
 
-// `doc` (the scenario `sc` as a document) with the `at` of every timeline action that is timed in
-// `sc` and in every variant, and differs in one, set to the latest of those times
+// `doc` (the scenario `sc` as a document) with every timeline action that the variants make take
+// effect at other times at the latest of them: the latest `at` when it is timed in all, the longest
+// `delay` when all have the same `on` trigger (the same message, the same nth)
 template <class Variants>
-json latest_at_times(const json& doc, const ScenarioDef& sc, const Variants& vars) {
+json latest_times(const json& doc, const ScenarioDef& sc, const Variants& vars) {
   json out = doc;
   for (std::size_t i = 0; i < sc.timeline.size(); ++i) {
-    if (!sc.timeline[i].at_s) continue;
-    double latest = *sc.timeline[i].at_s;
-    bool timed = true, differs = false;
+    const ActionDef& b = sc.timeline[i];
+    double latest = b.at_s ? *b.at_s : b.delay_s;
+    bool alike = true, differs = false;
     for (const auto& v : vars) {
-      if (v.sc.timeline.size() != sc.timeline.size() || !v.sc.timeline[i].at_s) {
-        timed = false;
-        break;
-      }
-      differs = differs || *v.sc.timeline[i].at_s != *sc.timeline[i].at_s;
-      latest = std::max(latest, *v.sc.timeline[i].at_s);
+      if (v.sc.timeline.size() != sc.timeline.size()) return doc;
+      const ActionDef& a = v.sc.timeline[i];
+      alike = b.at_s ? a.at_s.has_value() : !a.at_s && a.on == b.on && a.nth == b.nth;
+      if (!alike) break;
+      const double t = a.at_s ? *a.at_s : a.delay_s;
+      differs = differs || t != latest;
+      latest = std::max(latest, t);
     }
-    if (timed && differs) out["timeline"][i]["at"] = latest;
+    if (alike && differs) out["timeline"][i][b.at_s ? "at" : "delay"] = latest;
   }
   return out;
 }
@@ -220,13 +222,13 @@ int run_sweep(const SweepOptions& opt) {
   }
 
   // the base: the scenario as the variants have it (absolute paths, the base seed), with each
-  // timeline action to which the variants give other `at` times at the latest of them. A variant
-  // forks off just before the earlier of its own version and the base's: with the file's own time
-  // (any value, often the range's middle) every later variant would fork there, not at its own.
+  // timeline action that the variants make take effect at other times at the latest of them. A
+  // variant forks off just before the earlier of its own version and the base's: with the file's
+  // own time (any value, often the range's middle) every later variant would fork there.
   json base_doc = doc;
   base_doc["seed"] = base;
   const std::string base_file = (fs::path(out) / "base.json").string();
-  const json latest_doc = latest_at_times(base_doc, sc, vars);
+  const json latest_doc = latest_times(base_doc, sc, vars);
   write_file_atomic(base_file, latest_doc.dump(2) + "\n");
   ScenarioDef base_sc;
   try {

@@ -106,29 +106,42 @@ TEST_CASE("a forked sweep: every variant's outputs equal a run of its variant fi
   CHECK(fs::exists(out / "base" / "report.json"));
 }
 
-TEST_CASE("a sweep's base has a varied `at` at the latest time: each variant forks just before its own", "[fork][sweep][cli]") {
-  // the file's noise at 50 s, below most of the range: a base with it there would fork every later
-  // variant at 50 s. The base has it at the latest variant's time instead, and forks each at its own
-  std::string text = scenario_text;
-  const std::string at80 = "\"at\": 80,";
-  REQUIRE(text.find(at80) != std::string::npos);
-  text.replace(text.find(at80), at80.size(), "\"at\": 50,");
+TEST_CASE("a sweep's base has each varied action at the latest time: each variant forks just before its own", "[fork][sweep][cli]") {
+  // the file's noise at 50 s and slip 1 s after its trigger, below most of their ranges: a base with
+  // them there would fork every later variant at the earlier of them. The base has each at the
+  // latest variant's time instead, and forks each variant just before its own first one
+  json doc = json::parse(scenario_text);
+  doc["timeline"][2]["at"] = 50;
+  doc["timeline"][3]["delay"] = 1;
   const int runs = 6;
-  const auto [s, out, ref] = sweep_and_batch("fork-latest", text.c_str(), runs, "--vary /timeline/2/at=45:80");
+  const auto [s, out, ref] = sweep_and_batch("fork-latest", doc.dump().c_str(), runs, "--vary /timeline/2/at=45:80 --vary /timeline/3/delay=0.5:20");
   CHECK(s["fork"]["forked"] == runs);
-  double latest = 50;
-  for (const auto& v : s["variants"]) latest = std::max(latest, v["values"]["/timeline/2/at"].get<double>());
+  double latest_at = 50, latest_delay = 1;
+  for (const auto& v : s["variants"]) {
+    latest_at = std::max(latest_at, v["values"]["/timeline/2/at"].get<double>());
+    latest_delay = std::max(latest_delay, v["values"]["/timeline/3/delay"].get<double>());
+  }
   const json base = json::parse(slurp(out / "base.json"));
-  CHECK(base["timeline"][2]["at"].get<double>() == latest);
-  CHECK(latest > 60);  // the draws of seeds 5..10 reach past the file's time
+  CHECK(base["timeline"][2]["at"].get<double>() == latest_at);
+  CHECK(base["timeline"][3]["delay"].get<double>() == latest_delay);
+  CHECK(latest_at > 60);  // the draws reach well past the file's times
+  CHECK(latest_delay > 10);
   for (const auto& v : s["variants"]) {
     const std::string name = fs::path(v["file"].get<std::string>()).stem().string();
     INFO(name << " " << v.dump());
-    const double at = v["values"]["/timeline/2/at"].get<double>(), t = v["fork"]["t"].get<double>();
-    // at the first controller tick (50 Hz) at or after its own time, or at the base's end (the
-    // variant with the latest time is the base: it differs in nothing)
-    if (at == latest) CHECK(t >= at);
-    else CHECK((t >= at - 1e-9 && t < at + 0.02 + 1e-9));
+    REQUIRE(v["fork"].contains("t"));
+    // the slip's trigger, as the run from t = 0 logged it
+    double moved = -1;
+    std::ifstream ev(ref / name / "events.jsonl");
+    for (std::string line; moved < 0 && std::getline(ev, line);)
+      if (const json e = json::parse(line); e.value("id", "") == "movedProduct") moved = e["t"].get<double>();
+    REQUIRE(moved > 0);
+    const double at = v["values"]["/timeline/2/at"].get<double>(), delay = v["values"]["/timeline/3/delay"].get<double>();
+    const double own = std::min(at, moved + delay), t = v["fork"]["t"].get<double>();
+    // at the first controller tick (every 5 physics steps of 1/240 s) at or after its own first
+    // time, or at the base's end for a variant that is the base (the latest of both)
+    if (at == latest_at && delay == latest_delay) CHECK(t >= own - 1e-9);
+    else CHECK((t >= own - 1e-9 && t < own + 5.0 / 240 + 1e-9));
     check_same_outputs(out / name, ref / name);
   }
 }
