@@ -126,6 +126,7 @@ SAME_HASH=$(jq -n --slurpfile a "$TMP/scratch/summary.json" --slurpfile b "$TMP/
   '[range(0; $a[0].runs | length) | select($a[0].runs[.].state_hash == $b[0].runs[.].state_hash)] | length')
 BASE_WALL=$(jq '.fork.base.wall_time_s' "$TMP/fork/sweep.json")
 DAY_S=$(jq '.sim_time_s | . * 10 | round / 10' "$TMP/fork/base/report.json")
+BASE_FAULT_T=$(jq ".timeline[$FAULT_INDEX].at" "$TMP/fork/base.json")
 SPEEDUP=$(awk -v a="$S_WALL" -v b="$F_WALL" 'BEGIN { printf("%.2f", a / b) }')
 CPU_RATIO=$(awk -v a="$S_CPU" -v b="$F_CPU" 'BEGIN { printf("%.2f", a / b) }')
 MEAN_FORK_T=$(jq '[.variants[].fork.t // empty] | add / length | . * 10 | round / 10' "$TMP/fork/sweep.json")
@@ -145,8 +146,9 @@ SECTION=$(cat <<EOF
 Written by \`bench/fork_bench.sh\` on $(date -u '+%Y-%m-%d %H:%M UTC') at commit $(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!BENCH.md' || echo ' (with local changes)'); every figure measured by it, in one run, one sweep after the other.
 \`cargotwin sweep late-fault-day.json --runs $RUNS --same-seed -j$JOBS --vary $VARY\`: the default day plus a
 motor fault of the left wheel (20 % torque for 5 s) starting between 130 and 190 s (the base's day: $DAY_S s),
-with \`--no-fork\` (every variant from t = 0) and with \`--fork\` (the base runs once, each variant is
-forked off it just before its fault). $REPEATS pairs of sweeps, each pair from scratch then forked; each
+with \`--no-fork\` (every variant from t = 0) and with \`--fork\` (the base runs once, with the fault at the
+latest variant's start, $BASE_FAULT_T s; each variant is forked off it just before its own fault).
+$REPEATS pairs of sweeps, each pair from scratch then forked; each
 figure is the median of its $REPEATS runs (the machine's speed drifts by ~10 % over minutes). Every
 run's wall time, s: --no-fork$S_WALLS; --fork$F_WALLS. Memory sampled by one process at 10 Hz.
 
