@@ -323,22 +323,18 @@ bool VideoWriter::convert(const Image& frame, std::vector<std::uint8_t>& out, Yu
     out.clear();
     return false;
   }
+  // odd sizes padded to even for the library (the program pads them itself, from rgb24)
+  std::optional<Image> padded;
+  if (enc_w_ != width_ || enc_h_ != height_) padded = padded_even(frame);
+  const Image& img = padded ? *padded : frame;
   // out's storage is reused when it has the size (to_yuv420p writes every byte)
-  if (enc_w_ != width_ || enc_h_ != height_) {
-    const Image p = padded_even(frame);
-    if (seq) {
-      const std::vector<std::uint8_t>& y = seq->convert(p);
-      out.assign(y.begin(), y.end());
-    } else {
-      to_yuv420p(p, out);
-    }
-  } else if (yuv_ && seq) {
-    const std::vector<std::uint8_t>& y = seq->convert(frame);
+  if (yuv_ && seq) {
+    const std::vector<std::uint8_t>& y = seq->convert(img);
     out.assign(y.begin(), y.end());
   } else if (yuv_) {
-    to_yuv420p(frame, out);
+    to_yuv420p(img, out);
   } else {
-    out.assign(frame.rgb.begin(), frame.rgb.end());
+    out.assign(img.rgb.begin(), img.rgb.end());
   }
   return true;
 }

@@ -81,11 +81,12 @@ class Media {
   // made with LP_NUM_THREADS=0 unless that is set; a renderer that made threads anyway is not
   // kept). The evidence's bytes do not change.
   void prepare_fork();
-  // for that process, before each fork (only the first call does anything): prepare_fork's
-  // thread joined and its renderer taken over, which then draws the latest scene kept once more. A scene of the day's start lacks much a later one has (a container on the
-  // deck, the LED, labels), and llvmpipe compiles code for each new kind of drawing when it first
-  // meets it: drawn here once, in every child that would have done it (~0.07 s each). No-op after
-  // the first call, or without prepare_fork's renderer.
+  // for that process, before each fork (only the first call that finds a kept scene does
+  // anything; none without prepare_fork's renderer): prepare_fork's thread joined, its renderer
+  // taken over, and the latest kept scene drawn with it once more. A scene of the day's start lacks
+  // much a later one has (a container on the deck, the LED, labels), and llvmpipe compiles code for
+  // each new kind of drawing when it first meets it: here once, instead of in every failed child
+  // (~0.07 s each).
   void before_first_fork();
   // writes what was asked for; returns paths of what it wrote (relative to out_dir), for the report
   std::vector<std::string> finish(const ScenarioDef& sc, const RunResult& r);

@@ -4,7 +4,7 @@
 // linked. Linked, they would load 130-odd libraries into every process at start-up (~50 ms); the
 // ffmpeg program loads 215 and relinks them for every video (~0.15 s of CPU per short clip, and a
 // pipe copy of every frame). A process that forks (a sweep's base) loads them once for all its
-// children (VideoWriter::preload).
+// children (VideoWriter::available, called by Media::prepare_fork's thread).
 //
 // Compiled for real only with CARGOTWIN_WITH_LIBAV (the libav*-dev headers found); otherwise
 // load_libav says so and VideoWriter uses the ffmpeg program.
